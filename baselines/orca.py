@@ -174,11 +174,7 @@ class OrcaPolicy:
             basis = self._planned
         tau = self.tau(config)
         overlap_dt = tau if p.overlap_horizon == "tau" else config.dt
-        column = None
-        if p.jet_column:
-            from dwenv.core.reward import jet_column
-
-            column = jet_column(config)
+        column = config.jet_column if p.jet_column else None
         new, feasible = orca_velocities(pos, basis, pref, config.interaction, config.v_max,
                                         tau, overlap_dt, p.neighbor_dist, p.max_neighbors,
                                         column)

@@ -2,7 +2,10 @@
 
 Run: ``pip install torch==2.13.0 && pip install ".[train]" && python benchmarks/bench_train.py``.
 Same scenario, same PPO settings and the same number of slots for both routes; prints
-SB3's fps (agent-steps per second of training, rollouts and updates included).
+SB3's fps (agent-steps per second of training, rollouts and updates included) and,
+from the same runs, the rollout fps (agent-steps per second of rollout collection:
+env steps and policy inference, without PPO's update, which costs the same per sample
+on both routes).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ torch.set_num_threads(1)
 
 import supersuit as ss  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
+from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from stable_baselines3.common.vec_env import VecMonitor  # noqa: E402
 
 import dwenv  # noqa: E402
@@ -25,13 +29,33 @@ from dwenv.sb3 import DownwashVecEnv  # noqa: E402
 TARGET = 5.0  # batched VecEnv fps over the SuperSuit route, issue #5
 
 
-def fps(venv, steps: int, n_steps: int) -> float:
+class RolloutTimer(BaseCallback):
+    """Wall time spent collecting rollouts (between SB3's rollout start and end)."""
+
+    def __init__(self):
+        super().__init__()
+        self.seconds = 0.0
+
+    def _on_rollout_start(self) -> None:
+        self._t0 = time.perf_counter()
+
+    def _on_rollout_end(self) -> None:
+        self.seconds += time.perf_counter() - self._t0
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def fps(venv, steps: int, n_steps: int) -> tuple[float, float]:
+    """``(SB3 fps, rollout fps)`` of PPO training on ``venv`` for ``steps`` agent-steps."""
     model = PPO("MlpPolicy", venv, n_steps=n_steps, batch_size=n_steps * venv.num_envs // 4,
                 n_epochs=5, verbose=0, device="cpu")
     model.learn(n_steps * venv.num_envs)  # warm-up: compilation, first rollout
+    timer = RolloutTimer()
     start, t0 = model.num_timesteps, time.perf_counter()
-    model.learn(steps, reset_num_timesteps=False)
-    return (model.num_timesteps - start) / (time.perf_counter() - t0)
+    model.learn(steps, reset_num_timesteps=False, callback=timer)
+    done = model.num_timesteps - start
+    return done / (time.perf_counter() - t0), done / timer.seconds
 
 
 def main() -> None:
@@ -51,9 +75,19 @@ def main() -> None:
             ("SuperSuit route", fps(supersuit, args.steps, n_steps))]
     print(f"PPO on {args.scenario}, {args.copies} copies x {env.max_num_agents} UAVs = "
           f"{batched.num_envs} slots, n_steps {n_steps}")
-    for label, rate in rows:
-        print(f"{label:<24}{rate:>10,.0f} fps")
-    print(f"ratio {rows[0][1] / rows[1][1]:.1f}x (target >= {TARGET:g}x)")
+    print(f"{'':<24}{'SB3 fps':>10}{'rollout fps':>14}{'update share':>14}")
+    for label, (total, rollout) in rows:
+        print(f"{label:<24}{total:>10,.0f}{rollout:>14,.0f}{1 - total / rollout:>14.0%}")
+    (t_b, r_b), (t_s, r_s) = rows[0][1], rows[1][1]
+    print(f"ratio {t_b / t_s:.1f}x in SB3 fps (target >= {TARGET:g}x), "
+          f"{r_b / r_s:.1f}x in rollout fps")
+    # PPO's update costs the same per sample on both routes (same network, batch and
+    # epochs): 1/total - 1/rollout seconds. Even an env that costs nothing cannot train
+    # faster than 1 / update, which caps the SB3-fps ratio any VecEnv can reach here.
+    update_s = 1.0 / t_b - 1.0 / r_b
+    print(f"PPO update {1e6 * update_s:.1f} us per agent-step: with a free env SB3 fps "
+          f"<= {1.0 / update_s:,.0f}, i.e. at most {1.0 / (update_s * t_s):.1f}x the "
+          f"SuperSuit route")
 
 
 if __name__ == "__main__":

@@ -52,3 +52,50 @@ def test_aggregate_and_save(tmp_path):
 def test_bad_arguments():
     with pytest.raises(ValueError, match="episodes = 0"):
         evaluate(FlockingPolicy(), dwenv.EnvConfig(), episodes=0)
+
+
+def _records(successes, seed=0):
+    return [{"seed": seed, "episode": k, "success": s} for k, s in enumerate(successes)]
+
+
+def test_paired_comparison_counts_and_mcnemar_p_value():
+    from dwenv.evaluation import paired_comparison
+
+    # 10 episodes: both win 2, only a wins 6, only b wins 1, neither 1
+    a = _records([1, 1, 1, 1, 1, 1, 1, 1, 0, 0])
+    b = _records([1, 1, 0, 0, 0, 0, 0, 0, 1, 0])
+    cmp = paired_comparison(a, b)
+    assert (cmp["both"], cmp["only_a"], cmp["only_b"], cmp["neither"]) == (2, 6, 1, 1)
+    # exact two-sided binomial: 2 * P(X <= 1 | n = 7, p = 1/2) = 2 * 8 / 128
+    assert cmp["p_value"] == pytest.approx(0.125, abs=1e-12)
+    assert cmp["difference"] == pytest.approx(0.5)
+    lo, hi = cmp["difference_ci95"]
+    assert lo < 0.5 < hi
+    # symmetric: swapping the policies flips the sign, keeps the p-value
+    back = paired_comparison(b, a)
+    assert back["difference"] == -cmp["difference"] and back["p_value"] == cmp["p_value"]
+    # identical results: no discordant episodes, p = 1
+    same = paired_comparison(a, a)
+    assert same["p_value"] == 1.0 and same["difference"] == 0.0
+
+
+def test_paired_comparison_needs_the_same_episodes():
+    from dwenv.evaluation import paired_comparison
+
+    with pytest.raises(ValueError, match="same episodes"):
+        paired_comparison(_records([1, 0]), _records([1, 0], seed=5))
+    with pytest.raises(ValueError, match="same episodes"):
+        paired_comparison(_records([1, 0]), _records([1, 0, 1]))
+
+
+def test_cli_compare(tmp_path, capsys):
+    from dwenv.cli import main
+
+    argv = ["compare", "--policy", "orca", "--against", "flocking", "--episodes", "2",
+            "--max-time", "2", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "McNemar exact p" in out
+    data = json.loads((tmp_path / "compare_orca_vs_flocking_sphere.json").read_text())
+    assert data["paired"]["episodes"] == 2 and set(data["aggregates"]) == {"orca", "flocking"}
+    assert main(["compare", "--policy", "orca", "--against", "orca"]) == 2

@@ -100,3 +100,48 @@ def test_saved_model_brings_its_residual(tmp_path):
     assert res.aggregates["episodes"] == 2
     with pytest.raises(ValueError, match="residual must match"):
         SB3Policy(pol.model).reset(cfg, engine.reset(cfg, [np.random.default_rng(0)]))
+
+
+def test_saved_residual_keeps_the_shape_its_planner_was_trained_with():
+    pytest.importorskip("stable_baselines3")
+    from dwenv.core.observation import obs_dim
+    from dwenv.learned import SB3Policy, residual_spec
+    from dwenv.shapes import Shape
+
+    spec = residual_spec({"scenario": "paper", "residual_base": "orca", "residual_scale": 0.5,
+                          "shape": "sphere", "r_alpha": 0.5, "h_alpha": 1.2})
+    assert spec.base_shape == Shape("sphere", 0.5, 1.2)
+    with pytest.raises(ValueError, match="ResidualSpec.base_shape"):
+        ResidualSpec("orca", 0.5, "sphere")
+    # evaluated under a cylinder config, the residual's ORCA still flies the sphere 0.5
+    cyl = EnvConfig(**SMALL, shape="cylinder", r_alpha=0.45, h_alpha=1.6)
+    sph = EnvConfig(**SMALL, shape="sphere", r_alpha=0.5, h_alpha=1.2)
+    assert spec.base_config(sph) is sph
+    assert spec.base_config(cyl).interaction == Shape("sphere", 0.5, 1.2)
+    learned = evaluate(SB3Policy(ZeroModel(obs_dim(cyl) + 3), residual=spec), cyl, 3, 7,
+                       progress=False)
+    on_sphere = evaluate(make_policy("orca"), sph, 3, 7, progress=False)
+    on_cyl = evaluate(make_policy("orca"), cyl, 3, 7, progress=False)
+    assert [r["path_length"] for r in learned.records] == \
+        [r["path_length"] for r in on_sphere.records]
+    assert [r["path_length"] for r in learned.records] != \
+        [r["path_length"] for r in on_cyl.records]
+
+
+def test_saved_model_observes_as_it_was_trained():
+    pytest.importorskip("stable_baselines3")
+    from dwenv.core.observation import obs_dim
+    from dwenv.learned import SB3Policy, observation_options
+
+    args = {"scenario": "random", "n_neighbors": 2, "neighbor_metric": "jet", "lr": 1}
+    opts = observation_options(args)
+    assert opts == {"n_neighbors": 2, "neighbor_metric": "jet"}
+    cfg = EnvConfig(**SMALL)  # n_neighbors 6, euclidean
+    trained = cfg.replace(**opts)
+    model = ZeroModel(obs_dim(trained))
+    res = evaluate(SB3Policy(model, observation=opts), cfg, 2, 0, progress=False)
+    assert res.aggregates["episodes"] == 2
+    state = engine.reset(cfg, [np.random.default_rng(0)])
+    np.testing.assert_array_equal(model.seen[0][:4], observe(trained, state).reshape(4, -1))
+    with pytest.raises(ValueError, match="only .*n_neighbors"):
+        SB3Policy(model, observation={"dt": 0.1})

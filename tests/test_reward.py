@@ -56,11 +56,11 @@ def test_jet_reach_is_where_eq10_equals_the_limit():
 
 
 def test_jet_column_term():
-    from dwenv.core.reward import jet_column, shape_penetration
+    from dwenv.core.reward import shape_penetration
 
     cfg = EnvConfig(start=[[0, 0, 1], [0, 0, 1.6], [0.5, 0, 1.6]],
                     goal=[[0, 0, 1], [0, 0, 1.6], [3, 0, 1.6]])
-    col = jet_column(cfg)
+    col = cfg.jet_column
     assert abs(col.r_alpha - 0.45) < 1e-12 and abs(col.half_height - 0.8404) < 1e-4
     pos = np.array(cfg.start, float)[None]
     pen = shape_penetration(cfg, pos, col)
@@ -68,3 +68,17 @@ def test_jet_column_term():
     np.testing.assert_allclose(pen[0, :2], [depth, depth])
     # UAV 2 is 0.5 m from UAV 1 horizontally: outside the 0.45 m column
     np.testing.assert_allclose(pen[0, 2], 0.0)
+
+
+def test_waiting_term_charges_only_uavs_away_from_their_goal():
+    start = [[0.0, 0.0, 1.5], [3.0, 0.0, 1.5]]
+    goal = [[0.0, 0.0, 1.5], [3.0, 2.0, 1.5]]  # UAV 0 is at its goal, UAV 1 is not
+    off = EnvConfig(start=start, goal=goal)
+    on = EnvConfig(start=start, goal=goal, reward=RewardWeights(waiting=-2.0))
+    s_off = engine.reset(off, [np.random.default_rng(0)])
+    s_on = engine.reset(on, [np.random.default_rng(0)])
+    hover = np.zeros((1, 2, 3))
+    for _ in range(2):
+        s_off, r_off, _ = engine.step(off, s_off, hover)
+        s_on, r_on, _ = engine.step(on, s_on, hover)
+    np.testing.assert_allclose(r_on[0] - r_off[0], [0.0, -2.0 * on.dt], rtol=1e-12, atol=0)

@@ -67,11 +67,15 @@ def test_residual_run_and_init_from(tmp_path):
 
     from dwenv.learned import SB3Policy
     from dwenv.residual import ResidualSpec
+    from dwenv.shapes import Shape
 
     a, b = tmp_path / "a", tmp_path / "b"
     res = ["--residual-base", "orca", "--residual-scale", "0.4", "--log-std-init", "-1.5"]
     run(a, 600, [*res, "--checkpoint-every", "100000", "--eval-every", "100000"])
-    assert SB3Policy(str(a / "final.zip")).residual == ResidualSpec("orca", 0.4)
+    pol = SB3Policy(str(a / "final.zip"))
+    # the residual's planner keeps the training shape, the model its observation settings
+    assert pol.residual == ResidualSpec("orca", 0.4, Shape("sphere", 0.45, 1.2))
+    assert pol.observation == {"n_neighbors": 6, "neighbor_metric": "euclidean"}
     # learning rate 0: the weights cannot move, so b ends with a's weights exactly
     out = run(b, 600, [*res, "--init-from", str(a / "final.zip"), "--learning-rate", "0",
                        "--checkpoint-every", "100000", "--eval-every", "100000"])

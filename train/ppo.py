@@ -60,6 +60,10 @@ class TrainArgs:
     """success criterion (docs/ENV.md)"""
     reward: dict = field(default_factory=dict)
     """RewardWeights overrides, e.g. {"collision": -20}"""
+    n_neighbors: int = 6
+    """neighbours each UAV observes"""
+    neighbor_metric: str = "euclidean"
+    """how the observed neighbours are ranked: euclidean or jet (docs/ENV.md)"""
     terminate_on_collision: bool = False
     """end training episodes at the first collision (held-out evaluations always do):
     off by default, so one pair's collision does not cut every UAV's episode short"""
@@ -110,6 +114,7 @@ class TrainArgs:
                          shape=self.shape, r_alpha=self.r_alpha,
                          h_alpha=self.h_alpha, downwash=self.downwash, max_time=self.max_time,
                          arrival_rule=self.arrival_rule, reward=RewardWeights(**self.reward),
+                         n_neighbors=self.n_neighbors, neighbor_metric=self.neighbor_metric,
                          terminate_on_collision=self.terminate_on_collision or not training)
 
     def residual(self) -> ResidualSpec | None:

@@ -92,30 +92,80 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_eval(args: argparse.Namespace) -> int:
+def _eval_config(args: argparse.Namespace):
     import dwenv
-    from dwenv.evaluation import evaluate
-    from dwenv.policy import make_policy
 
-    config = dwenv.EnvConfig(
+    return dwenv.EnvConfig(
         scenario=args.scenario, shape=args.shape, r_alpha=args.r_alpha, h_alpha=args.h_alpha,
         downwash=not args.no_downwash, arrival_tol=args.arrival_tol,
         arrival_rule=args.arrival_rule, max_time=args.max_time)
-    res = evaluate(make_policy(args.policy), config, args.episodes, args.seed)
-    a = res.aggregates
+
+
+def _policy_name(policy: str) -> str:
+    return Path(policy[4:]).stem if policy.startswith("ppo:") else policy
+
+
+def _print_aggregates(a: dict) -> None:
     lo, hi = a["success_ci95"]
-    print(f"{args.policy} on {args.scenario} ({args.shape}, r_alpha {args.r_alpha}, h_alpha "
-          f"{args.h_alpha}), {args.episodes} episodes, seed {args.seed}")
     tt = a["transition_time_mean"]
     tt_text = "-" if tt != tt else f"{tt:.2f} s"  # NaN: no successful episode
     print(f"success {100 * a['success_rate']:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}], "
           f"transition time {tt_text}, collisions "
           f"{100 * a['collision_rate']:.0f}%, stuck {100 * a['stuck_rate']:.0f}%, "
           f"downwash exposure {a['dw_exposure_mean']:.2f} m/s per episode")
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from dwenv.evaluation import evaluate
+    from dwenv.policy import make_policy
+
+    config = _eval_config(args)
+    res = evaluate(make_policy(args.policy), config, args.episodes, args.seed)
+    print(f"{args.policy} on {args.scenario} ({args.shape}, r_alpha {args.r_alpha}, h_alpha "
+          f"{args.h_alpha}), {args.episodes} episodes, seed {args.seed}")
+    _print_aggregates(res.aggregates)
     extra = {"policy": args.policy, "argv": vars(args) | {"func": None}}
-    name = Path(args.policy[4:]).stem if args.policy.startswith("ppo:") else args.policy
+    name = _policy_name(args.policy)
     for path in res.save(Path(args.out), f"eval_{name}_{args.shape}", extra=extra):
         print(f"wrote {path}")
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    import json
+
+    from dwenv.evaluation import evaluate, paired_comparison
+    from dwenv.policy import make_policy
+
+    if args.policy == args.against:
+        raise ValueError(f"--policy and --against are both {args.policy!r}: name two policies")
+    config = _eval_config(args)
+    print(f"on {args.scenario} ({args.shape}, r_alpha {args.r_alpha}, h_alpha {args.h_alpha}), "
+          f"the same {args.episodes} episodes from seed {args.seed}")
+    results = {}
+    for policy in (args.policy, args.against):
+        results[policy] = evaluate(make_policy(policy), config, args.episodes, args.seed,
+                                   desc=_policy_name(policy))
+        print(f"{policy}: ", end="")
+        _print_aggregates(results[policy].aggregates)
+    a, b = (results[p].records for p in (args.policy, args.against))
+    cmp = paired_comparison(a, b)
+    lo, hi = cmp["difference_ci95"]
+    print(f"paired: {cmp['only_a']} episodes won only by {args.policy}, {cmp['only_b']} only "
+          f"by {args.against} ({cmp['both']} by both, {cmp['neither']} by neither); "
+          f"difference {100 * cmp['difference']:+.1f} points [{100 * lo:+.1f}, {100 * hi:+.1f}], "
+          f"McNemar exact p = {cmp['p_value']:.3g}")
+    out = Path(args.out)
+    names = [_policy_name(p) for p in (args.policy, args.against)]
+    for policy, name in zip((args.policy, args.against), names, strict=True):
+        for path in results[policy].save(out, f"eval_{name}_{args.shape}"):
+            print(f"wrote {path}")
+    path = out / f"compare_{names[0]}_vs_{names[1]}_{args.shape}.json"
+    path.write_text(json.dumps({"policy": args.policy, "against": args.against,
+                                "argv": vars(args) | {"func": None}, "paired": cmp,
+                                "aggregates": {p: r.aggregates for p, r in results.items()}},
+                               indent=2))
+    print(f"wrote {path}")
     return 0
 
 
@@ -190,19 +240,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--every", type=int, default=4, help="draw every k-th step")
     p.set_defaults(func=cmd_replay)
 
-    p = sub.add_parser("eval", help="evaluate a planner on many episodes (CSV + JSON)")
-    p.add_argument("--policy", default="flocking",
-                   help="flocking, orca, orca_jet, nav or ppo:PATH.zip (default: %(default)s)")
-    p.add_argument("--scenario", default="paper")
-    p.add_argument("--shape", choices=("sphere", "cylinder"), default="sphere")
-    p.add_argument("--r-alpha", type=float, default=0.45)
-    p.add_argument("--h-alpha", type=float, default=1.2)
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-time", type=float, default=20.0)
-    _add_criterion_args(p, "latched")
-    p.add_argument("--out", default="results/eval")
-    p.set_defaults(func=cmd_eval)
+    for command in ("eval", "compare"):
+        if command == "eval":
+            p = sub.add_parser("eval", help="evaluate a planner on many episodes (CSV + JSON)")
+        else:
+            p = sub.add_parser("compare", help="evaluate two planners on the same episodes and "
+                                               "test the difference (McNemar)")
+        p.add_argument("--policy", default="flocking",
+                       help="flocking, orca, orca_jet, nav or ppo:PATH.zip (default: %(default)s)")
+        if command == "compare":
+            p.add_argument("--against", required=True,
+                           help="the policy to compare with (same names as --policy)")
+        p.add_argument("--scenario", default="paper")
+        p.add_argument("--shape", choices=("sphere", "cylinder"), default="sphere")
+        p.add_argument("--r-alpha", type=float, default=0.45)
+        p.add_argument("--h-alpha", type=float, default=1.2)
+        p.add_argument("--episodes", type=int, default=100)
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--max-time", type=float, default=20.0)
+        _add_criterion_args(p, "latched")
+        p.add_argument("--out", default="results/eval")
+        p.set_defaults(func=cmd_eval if command == "eval" else cmd_compare)
 
     p = sub.add_parser("table1", help="reproduce the paper's Table 1")
     p.add_argument("--planners", nargs="+", default=["flocking", "orca"],

@@ -12,7 +12,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from dwenv.physics import DownwashParams, QuadrotorParams
+from dwenv.physics import DownwashParams, QuadrotorParams, jet_reach
 from dwenv.scenarios import SCENARIOS, ExplicitScenario, make_scenario
 from dwenv.shapes import Shape
 from dwenv.validation import (
@@ -25,6 +25,7 @@ from dwenv.validation import (
 
 ACTION_TYPES = ("acceleration", "velocity")
 ARRIVAL_RULES = ("simultaneous", "latched")
+NEIGHBOR_METRICS = ("euclidean", "jet")
 RENDER_MODES = (None, "human", "rgb_array")
 
 
@@ -47,6 +48,9 @@ class RewardWeights:
             push beats what a_max can climb against. Charges the UAV above and the one
             below before a jet hits; usually < 0.
         effort: Per (normalised action^2 x s); usually < 0.
+        waiting: Per second the UAV spends farther than ``arrival_tol`` from its goal;
+            usually < 0. A time cost that progress (paid per metre) does not give: a UAV
+            held up by its planner keeps paying until it gets through.
         shape: Per second, times the deepest penetration (0..1) of any neighbour into
             the UAV's interaction shape; usually < 0. Teaches the r_alpha / h_alpha shape.
     """
@@ -60,6 +64,7 @@ class RewardWeights:
     jet_column: float = 0.0
     effort: float = -0.01
     shape: float = -0.5
+    waiting: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -92,7 +97,12 @@ class EnvConfig:
             setpoint tracked by ``velocity_gain`` (docs/ENV.md).
         velocity_gain: Gain of the velocity-tracking inner loop, 1/s.
         n_neighbors: K, the nearest neighbours each UAV observes.
-        sensing_range: Neighbours farther than this are masked out, m.
+        neighbor_metric: How "nearest" is measured. ``"euclidean"``: 3D distance;
+            ``"jet"``: distance in units of the jet column (``EnvConfig.jet_column``:
+            horizontal over its radius 0.45 m, vertical over its half-height 0.84 m), so a
+            UAV 0.8 m straight below counts as near as one 0.43 m beside: downwash reaches
+            further down than sideways.
+        sensing_range: Neighbours farther than this (3D distance) are masked out, m.
         arrival_tol: A UAV is at its goal within this distance, m.
         arrival_rule: ``"simultaneous"``: success when every UAV is at its goal at the
             same time; ``"latched"``: when every UAV has been at its goal at least once
@@ -123,6 +133,7 @@ class EnvConfig:
     action_type: Literal["acceleration", "velocity"] = "acceleration"
     velocity_gain: float = 4.0
     n_neighbors: int = 6
+    neighbor_metric: Literal["euclidean", "jet"] = "euclidean"
     sensing_range: float = 3.0
     arrival_tol: float = 0.1
     arrival_rule: Literal["simultaneous", "latched"] = "simultaneous"
@@ -158,6 +169,7 @@ class EnvConfig:
         for name, lo in (("substeps", 1), ("n_neighbors", 0), ("render_trail", 0)):
             check_int(own, name, getattr(self, name), lo)
         check_choice(own, "action_type", self.action_type, ACTION_TYPES)
+        check_choice(own, "neighbor_metric", self.neighbor_metric, NEIGHBOR_METRICS)
         check_choice(own, "arrival_rule", self.arrival_rule, ARRIVAL_RULES)
         check_choice(own, "render_mode", self.render_mode, RENDER_MODES)
         if self.max_time < self.dt:
@@ -199,6 +211,17 @@ class EnvConfig:
     def interaction(self) -> Shape:
         """The interaction shape (one concept for env, planners and renderer)."""
         return Shape(self.shape, self.r_alpha, self.h_alpha)
+
+    @property
+    def jet_column(self) -> Shape:
+        """The region around a UAV where another UAV's jet (or its own, on the other)
+        would push harder than ``a_max``: an upright cylinder of radius 3 r_uav and
+        half-height ``jet_reach(a_max)`` at hover (0.84 m by default), at least 2 r_uav.
+        One concept for the ``jet_column`` reward, ``orca_jet`` and the ``"jet"``
+        neighbour metric."""
+        p = self.downwash_params
+        reach = jet_reach(p, self.a_max, self.quad.g)
+        return Shape("cylinder", r_alpha=3.0 * p.r_uav, h_alpha=2.0 * max(reach, 2.0 * p.r_uav))
 
     @property
     def active_downwash(self) -> DownwashParams | None:

@@ -4,7 +4,8 @@
 scenario in batches of B, episode ``k`` drawn from ``np.random.default_rng(seed + k)``
 (the ParallelEnv's ``reset(seed=seed + k)``, SB3's ``seed + idx``), so a result does
 not depend on the batch size. It returns every episode's statistics
-and the aggregates (docs/EVALUATION.md).
+and the aggregates (docs/BASELINES.md, "Evaluator"). ``paired_comparison`` compares two
+policies flown on the same episodes.
 """
 
 from __future__ import annotations
@@ -109,6 +110,44 @@ def aggregate(records: list[dict]) -> dict:
         "dw_max_drop_mean": mean_interval([r["dw_max_drop"] for r in records])[0],
         "min_separation_mean": mean_interval([r["min_separation"] for r in records])[0],
     }
+
+
+def paired_comparison(a: list[dict], b: list[dict], z: float = 1.96) -> dict:
+    """Compare the successes of two policies flown on the same episodes.
+
+    Pairs are matched by ``(seed, episode)``. The test is McNemar's exact test: under
+    "neither policy is better", the episodes only one of them wins are a fair coin, so
+    the two-sided p-value is the binomial tail of the smaller count, doubled. The
+    difference ``(only_a - only_b) / n`` gets the normal-approximation interval of a
+    paired difference of proportions.
+
+    Args:
+        a, b: Per-episode records (``EvalResult.records``) of the same episodes.
+
+    Returns:
+        Counts (``both``, ``only_a``, ``only_b``, ``neither``), ``difference`` (success
+        rate of a minus b), ``difference_ci95`` and ``p_value``.
+    """
+    key_a = {(r["seed"], r["episode"]): bool(r["success"]) for r in a}
+    key_b = {(r["seed"], r["episode"]): bool(r["success"]) for r in b}
+    if key_a.keys() != key_b.keys() or len(key_a) != len(a) or len(key_b) != len(b):
+        raise ValueError("paired_comparison needs the same episodes (seed, episode) in a and b, "
+                         f"each once: got {len(a)} and {len(b)} records, "
+                         f"{len(key_a.keys() & key_b.keys())} in common")
+    n = len(key_a)
+    if n == 0:
+        raise ValueError("paired_comparison needs at least one episode")
+    both = sum(key_a[k] and key_b[k] for k in key_a)
+    only_a = sum(key_a[k] and not key_b[k] for k in key_a)
+    only_b = sum(key_b[k] and not key_a[k] for k in key_a)
+    discordant = only_a + only_b
+    tail = sum(math.comb(discordant, i) for i in range(min(only_a, only_b) + 1))
+    p_value = min(1.0, 2.0 * tail / 2.0**discordant) if discordant else 1.0
+    diff = (only_a - only_b) / n
+    half = z * math.sqrt(max(discordant - (only_a - only_b) ** 2 / n, 0.0)) / n
+    return {"episodes": n, "both": both, "only_a": only_a, "only_b": only_b,
+            "neither": n - both - only_a - only_b, "difference": diff,
+            "difference_ci95": [diff - half, diff + half], "p_value": p_value}
 
 
 def evaluate(policy, config: EnvConfig, episodes: int = 100, seed: int = 0,

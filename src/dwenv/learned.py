@@ -9,6 +9,7 @@ import numpy as np
 
 from dwenv.core.observation import observe
 from dwenv.residual import ResidualSpec, augment, combine
+from dwenv.shapes import Shape
 
 
 def training_args(model_path) -> dict | None:
@@ -31,10 +32,26 @@ def training_args(model_path) -> dict | None:
 
 
 def residual_spec(args: dict | None) -> ResidualSpec | None:
-    """The residual a model was trained as, from its training arguments."""
+    """The residual a model was trained as, from its training arguments: the planner, the
+    scale and the interaction shape the planner flew with."""
     if not args or not args.get("residual_base"):
         return None
-    return ResidualSpec(args["residual_base"], args.get("residual_scale", 0.5))
+    shape = None
+    if "shape" in args:
+        default = Shape()
+        shape = Shape(args["shape"], args.get("r_alpha", default.r_alpha),
+                      args.get("h_alpha", default.h_alpha))
+    return ResidualSpec(args["residual_base"], args.get("residual_scale", 0.5), shape)
+
+
+OBSERVATION_FIELDS = ("n_neighbors", "neighbor_metric")
+"""EnvConfig fields that shape what a model observes; a saved model keeps its own."""
+
+
+def observation_options(args: dict | None) -> dict:
+    """The observation settings a model was trained with (``OBSERVATION_FIELDS`` found in
+    its training arguments)."""
+    return {k: args[k] for k in OBSERVATION_FIELDS if args and k in args}
 
 
 class SB3Policy:
@@ -46,36 +63,67 @@ class SB3Policy:
         deterministic: Use the mean action (evaluation) rather than a sample.
         residual: The planner the model corrects (:mod:`dwenv.residual`). For a path it
             defaults to what the training arguments beside the model say.
+        observation: EnvConfig overrides for what the model observes (``n_neighbors``,
+            ``neighbor_metric``): the model sees the episode as it was trained to, whatever
+            the evaluation config says. For a path, taken from the training arguments.
     """
 
     def __init__(self, model, deterministic: bool = True,
-                 residual: ResidualSpec | None = None):
+                 residual: ResidualSpec | None = None, observation: dict | None = None):
+        import torch
+
+        # One thread: a small MLP's inference is faster so on 2-vCPU machines, and
+        # multi-threaded BLAS may change its thread count with the machine's load, which
+        # changes the floats and so (the paper scenario is chaotic) whole episodes.
+        torch.set_num_threads(1)
         if isinstance(model, (str, bytes)) or hasattr(model, "__fspath__"):
             from stable_baselines3 import PPO
 
+            args = training_args(model)
             if residual is None:
-                residual = residual_spec(training_args(model))
+                residual = residual_spec(args)
+            if observation is None:
+                observation = observation_options(args)
             model = PPO.load(model, device="cpu")
+        unknown = set(observation or {}) - set(OBSERVATION_FIELDS)
+        if unknown:
+            raise ValueError(f"SB3Policy observation = {observation!r}: only "
+                             f"{OBSERVATION_FIELDS} may be set")
+        self.observation = dict(observation or {})
+        self._obs_for = (None, None)  # (env config, the model's observation config)
         self.model = model
         self.deterministic = deterministic
         self.residual = residual
         self._base = residual.make_base() if residual is not None else None
+        self._base_for = (None, None)  # (env config, the planner's config), cached
+
+    def _obs_config(self, config):
+        if self._obs_for[0] is not config:
+            same = all(getattr(config, k) == v for k, v in self.observation.items())
+            self._obs_for = (config, config if same else config.replace(**self.observation))
+        return self._obs_for[1]
 
     def reset(self, config, state) -> None:
         expected = self.model.observation_space.shape
-        got = (observe(config, state).shape[-1] + (3 if self._base is not None else 0),)
+        got = (observe(self._obs_config(config), state).shape[-1]
+               + (3 if self._base is not None else 0),)
         if expected != got:
             raise ValueError(f"the model observes {expected} features but this config gives "
                              f"{got}: n_neighbors and the residual must match the training "
                              "config")
         if self._base is not None:
-            self._base.reset(config, state)
+            self._base.reset(self._base_config(config), state)
+
+    def _base_config(self, config):
+        if self._base_for[0] is not config:
+            self._base_for = (config, self.residual.base_config(config))
+        return self._base_for[1]
 
     def act(self, config, state) -> np.ndarray:
-        obs = observe(config, state)
+        obs = observe(self._obs_config(config), state)
         base = None
         if self._base is not None:
-            base = self._base.act(config, state)
+            base = self._base.act(self._base_config(config), state)
             obs = augment(obs, base)
         b, n, d = obs.shape
         act, _ = self.model.predict(obs.reshape(b * n, d), deterministic=self.deterministic)

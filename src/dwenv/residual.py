@@ -11,12 +11,14 @@ not know about. Training (``DownwashVecEnv(..., residual=...)``) and evaluation
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from dwenv.policy import PLANNERS, Policy, make_policy
+from dwenv.shapes import Shape
 
 
 @dataclass(frozen=True)
@@ -27,10 +29,15 @@ class ResidualSpec:
         base: Planner name, one of ``dwenv.policy.PLANNERS``.
         scale: Largest correction per action component, in normalised action units
             (1 = a_max); in (0, 2].
+        base_shape: The interaction shape the planner uses; ``None``: the env config's.
+            A saved model gets the shape it was trained with, so evaluating it under a
+            config with another shape (say, beside a cylinder baseline) still flies the
+            planner it learned to correct.
     """
 
     base: str = "orca"
     scale: float = 0.5
+    base_shape: Shape | None = None
 
     def __post_init__(self) -> None:
         if self.base not in PLANNERS:
@@ -38,9 +45,19 @@ class ResidualSpec:
         if not (isinstance(self.scale, (int, float)) and math.isfinite(self.scale)
                 and 0 < self.scale <= 2):
             raise ValueError(f"ResidualSpec.scale = {self.scale!r}: must be in (0, 2]")
+        if self.base_shape is not None and not isinstance(self.base_shape, Shape):
+            raise ValueError(f"ResidualSpec.base_shape = {self.base_shape!r}: must be a "
+                             "dwenv.Shape or None")
 
     def make_base(self) -> Policy:
         return make_policy(self.base)
+
+    def base_config(self, config):
+        """``config`` with the planner's interaction shape (``config`` itself if it has it)."""
+        if self.base_shape is None or config.interaction == self.base_shape:
+            return config
+        s = self.base_shape
+        return dataclasses.replace(config, shape=s.kind, r_alpha=s.r_alpha, h_alpha=s.h_alpha)
 
 
 def augment(obs: np.ndarray, base_action: np.ndarray) -> np.ndarray:

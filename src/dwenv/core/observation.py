@@ -23,11 +23,16 @@ def state_dim(config: EnvConfig) -> int:
     return config.n_uavs * len(STATE_FEATURES)
 
 
-def nearest_neighbors(pos: np.ndarray, k: int, sensing_range: float):
+def nearest_neighbors(pos: np.ndarray, k: int, sensing_range: float,
+                      vertical_scale: float = 1.0):
     """Indices of the ``k`` nearest other UAVs of each UAV and whether each is valid.
 
     Args:
         pos: ``(B, N, 3)`` positions.
+        k: Neighbours per UAV.
+        sensing_range: Others farther than this (3D distance) are not valid, m.
+        vertical_scale: Vertical offsets count this much in the ranking distance (1: 3D
+            distance; below 1: a UAV above or below is "nearer" than one as far beside).
 
     Returns:
         ``(idx, valid)``: ``(B, N, k)`` int indices (0 where padded) and ``(B, N, k)``
@@ -37,20 +42,34 @@ def nearest_neighbors(pos: np.ndarray, k: int, sensing_range: float):
     rel = pos[:, None, :, :] - pos[:, :, None, :]  # [b, i, j] = p_j - p_i
     d2 = np.einsum("bijk,bijk->bij", rel, rel)
     d2[:, np.arange(n), np.arange(n)] = np.inf
+    rank = d2
+    if vertical_scale != 1.0:
+        rank = d2 + (vertical_scale**2 - 1.0) * rel[..., 2] ** 2
+        rank[:, np.arange(n), np.arange(n)] = np.inf
     m = min(k, n - 1)
     if m <= 0:
         return np.zeros((b, n, k), dtype=np.intp), np.zeros((b, n, k), dtype=bool)
     if m < n - 1:
-        part = np.argpartition(d2, m - 1, axis=-1)[..., :m]
+        part = np.argpartition(rank, m - 1, axis=-1)[..., :m]
     else:  # every other UAV; self (at +inf) sorts last and is dropped
-        part = np.argsort(d2, axis=-1, kind="stable")[..., :m]
-    order = np.argsort(np.take_along_axis(d2, part, axis=-1), axis=-1, kind="stable")
+        part = np.argsort(rank, axis=-1, kind="stable")[..., :m]
+    order = np.argsort(np.take_along_axis(rank, part, axis=-1), axis=-1, kind="stable")
     idx = np.take_along_axis(part, order, axis=-1)
     valid = np.take_along_axis(d2, idx, axis=-1) < sensing_range**2
     if m < k:
         idx = np.concatenate([idx, np.zeros((b, n, k - m), dtype=idx.dtype)], axis=-1)
         valid = np.concatenate([valid, np.zeros((b, n, k - m), dtype=bool)], axis=-1)
     return idx, valid
+
+
+def neighbor_vertical_scale(config: EnvConfig) -> float:
+    """How much vertical offsets count when ranking neighbours (``config.neighbor_metric``):
+    1 for ``"euclidean"``; for ``"jet"``, the jet column's radius over its half-height, so
+    that the ranking distance is measured in units of the column."""
+    if config.neighbor_metric == "euclidean":
+        return 1.0
+    col = config.jet_column
+    return col.r_alpha / col.half_height
 
 
 def observe(config: EnvConfig, state: EnvState) -> np.ndarray:
@@ -62,7 +81,7 @@ def observe(config: EnvConfig, state: EnvState) -> np.ndarray:
     k = config.n_neighbors
     if k == 0:
         return own.astype(np.float32)
-    idx, valid = nearest_neighbors(pos, k, config.sensing_range)
+    idx, valid = nearest_neighbors(pos, k, config.sensing_range, neighbor_vertical_scale(config))
     bi = np.arange(b)[:, None, None]
     ni = np.arange(n)[None, :, None]
     in_its_jet = state.in_jet[bi, idx, ni]  # UAV i lies in neighbour idx's jet

@@ -7,17 +7,7 @@ import numpy as np
 
 from dwenv.config import EnvConfig
 from dwenv.core.state import EnvState
-from dwenv.physics import jet_reach
 from dwenv.shapes import Shape
-
-
-def jet_column(config: EnvConfig) -> Shape:
-    """The region around a UAV where another UAV's jet (or its own, on the other) would
-    push harder than ``a_max``: radius 3 r_uav, half-height ``jet_reach(a_max)`` at hover.
-    """
-    p = config.downwash_params
-    reach = jet_reach(p, config.a_max, config.quad.g)
-    return Shape("cylinder", r_alpha=3.0 * p.r_uav, h_alpha=2.0 * max(reach, 2.0 * p.r_uav))
 
 
 def shape_penetration(config: EnvConfig, pos: np.ndarray, shape: Shape | None = None
@@ -64,8 +54,10 @@ def default_reward(config: EnvConfig, prev: EnvState, state: EnvState, action: n
     if w.downwash_caused != 0.0:
         r = r + w.downwash_caused * downwash_caused(state) * dt
     r = r + w.effort * np.einsum("bnk,bnk->bn", action, action) * dt
+    if w.waiting != 0.0:
+        r = r + w.waiting * (state.dist > config.arrival_tol) * dt
     if w.shape != 0.0:
         r = r + w.shape * shape_penetration(config, state.uav.pos) * dt
     if w.jet_column != 0.0:
-        r = r + w.jet_column * shape_penetration(config, state.uav.pos, jet_column(config)) * dt
+        r = r + w.jet_column * shape_penetration(config, state.uav.pos, config.jet_column) * dt
     return r

@@ -1,0 +1,52 @@
+"""Which neighbours a UAV observes: the euclidean and the jet-column metrics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dwenv import EnvConfig
+from dwenv.core import engine, observe
+from dwenv.core.observation import SELF_FEATURES, nearest_neighbors, neighbor_vertical_scale
+
+# UAV 0 has UAV 1 straight below it at 0.8 m and UAV 2 beside it at 0.5 m
+START = [[0.0, 0.0, 2.0], [0.0, 0.0, 1.2], [0.5, 0.0, 2.0]]
+GOAL = [[0.0, 0.0, 2.0], [0.0, 0.0, 1.2], [0.5, 0.0, 2.0]]
+
+
+def _first_neighbor_offset(metric: str) -> np.ndarray:
+    cfg = EnvConfig(start=START, goal=GOAL, n_neighbors=1, neighbor_metric=metric)
+    state = engine.reset(cfg, [np.random.default_rng(0)])
+    obs = observe(cfg, state)
+    k0 = len(SELF_FEATURES)
+    return obs[0, 0, k0:k0 + 3]
+
+
+def test_euclidean_metric_sees_the_uav_beside_first():
+    np.testing.assert_allclose(_first_neighbor_offset("euclidean"), [0.5, 0.0, 0.0], atol=1e-6)
+
+
+def test_jet_metric_sees_the_uav_below_first():
+    # in jet-column units: below 0.8 / 0.84 = 0.95, beside 0.5 / 0.45 = 1.11
+    np.testing.assert_allclose(_first_neighbor_offset("jet"), [0.0, 0.0, -0.8], atol=1e-6)
+    cfg = EnvConfig(neighbor_metric="jet")
+    col = cfg.jet_column
+    assert neighbor_vertical_scale(cfg) == pytest.approx(col.r_alpha / col.half_height)
+    assert neighbor_vertical_scale(EnvConfig()) == 1.0
+
+
+def test_vertical_scale_one_is_the_euclidean_ranking_and_range_stays_3d():
+    rng = np.random.default_rng(4)
+    pos = rng.uniform(0, 3, (2, 9, 3))
+    a = nearest_neighbors(pos, 4, 1.5)
+    b = nearest_neighbors(pos, 4, 1.5, vertical_scale=1.0)
+    np.testing.assert_array_equal(a[0], b[0])
+    idx, valid = nearest_neighbors(pos, 4, 1.5, vertical_scale=0.2)
+    d = np.linalg.norm(np.take_along_axis(pos[:, None], idx[..., None], axis=2)
+                       - pos[:, :, None], axis=-1)
+    np.testing.assert_array_equal(valid, d < 1.5)  # validity is the 3D sensing range
+
+
+def test_bad_metric_is_rejected():
+    with pytest.raises(ValueError, match="neighbor_metric = 'manhattan'"):
+        EnvConfig(neighbor_metric="manhattan")
