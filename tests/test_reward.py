@@ -82,3 +82,19 @@ def test_waiting_term_charges_only_uavs_away_from_their_goal():
         s_off, r_off, _ = engine.step(off, s_off, hover)
         s_on, r_on, _ = engine.step(on, s_on, hover)
     np.testing.assert_allclose(r_on[0] - r_off[0], [0.0, -2.0 * on.dt], rtol=1e-12, atol=0)
+
+
+def test_team_collision_charges_every_uav_of_the_episode_once():
+    from dwenv.core.reward import default_reward
+
+    cfg = EnvConfig(start=[[0, 0, 1], [1, 0, 1], [2, 0, 1]], goal=[[0, 0, 1], [1, 0, 1], [2, 0, 1]],
+                    reward=RewardWeights(team_collision=-3.0, collision=0.0, progress=0.0,
+                                         downwash=0.0, effort=0.0, shape=0.0, arrival=0.0,
+                                         success=0.0))
+    state = engine.reset(cfg, [np.random.default_rng(0), np.random.default_rng(1)])
+    collided = np.zeros((2, 3), bool)
+    collided[0, 1] = True  # episode 0: UAV 1 collides; episode 1: nobody
+    events = SimpleNamespace(collided_now=collided, arrived_now=np.zeros((2, 3), bool),
+                             success_now=np.zeros(2, bool))
+    r = default_reward(cfg, state, state, np.zeros((2, 3, 3)), events)
+    np.testing.assert_allclose(r, [[-3.0, -3.0, -3.0], [0.0, 0.0, 0.0]])

@@ -38,6 +38,9 @@ class RewardWeights:
         arrival: Once, when the UAV first comes within the arrival tolerance.
         success: To every UAV, once, when the episode succeeds.
         collision: Once, when the UAV collides (a body or the ground); usually < 0.
+        team_collision: To every UAV of the episode, once per step in which any of its
+            UAVs collides; usually < 0. A cooperative cost: the UAV whose jet pushed
+            another into the ground pays for it too, which ``collision`` alone does not do.
         downwash: Per (m/s^2 x s) of downwash acceleration felt; usually < 0.
         downwash_caused: Per (m/s^2 x s) of downwash acceleration the UAV's own jet causes
             on the UAVs below it (a hit UAV's push is shared equally among the jets that
@@ -59,6 +62,7 @@ class RewardWeights:
     arrival: float = 1.0
     success: float = 5.0
     collision: float = -10.0
+    team_collision: float = 0.0
     downwash: float = -0.05
     downwash_caused: float = 0.0
     jet_column: float = 0.0

@@ -50,6 +50,8 @@ def default_reward(config: EnvConfig, prev: EnvState, state: EnvState, action: n
     r = r + w.arrival * events.arrived_now
     r = r + w.success * events.success_now[:, None]
     r = r + w.collision * events.collided_now
+    if w.team_collision != 0.0:
+        r = r + w.team_collision * events.collided_now.any(axis=1, keepdims=True)
     r = r + w.downwash * np.linalg.norm(state.dw_lin, axis=-1) * dt
     if w.downwash_caused != 0.0:
         r = r + w.downwash_caused * downwash_caused(state) * dt
