@@ -83,3 +83,33 @@ def test_residual_run_and_init_from(tmp_path):
     pa = PPO.load(a / "final.zip", device="cpu").policy.state_dict()
     pb = PPO.load(b / "final.zip", device="cpu").policy.state_dict()
     assert pa.keys() == pb.keys() and all((pa[k] == pb[k]).all() for k in pa)
+
+
+def _ppo_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("dwenv_train_ppo", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up while being built
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_resume_without_flags_takes_the_runs_own_settings(tmp_path):
+    ppo = _ppo_module()
+    saved = ppo.TrainArgs(scenario="random", n_envs=3, reward={"collision": -7.0},
+                          out=str(tmp_path))
+    (tmp_path / "args.json").write_text(json.dumps(__import__("dataclasses").asdict(saved)))
+    args = ppo.parse_args(["--out", str(tmp_path), "--resume", "--total-steps", "999"])
+    assert args.scenario == "random" and args.n_envs == 3
+    assert args.reward == {"collision": -7.0} and args.resume and args.total_steps == 999
+
+
+def test_bad_training_settings_name_the_value_and_range(capsys):
+    ppo = _ppo_module()
+    for argv, text in ((["--gamma", "1.5"], "TrainArgs.gamma = 1.5: must be in (0, 1]"),
+                       (["--n-envs", "0"], "TrainArgs.n_envs = 0: must be an integer >= 1"),
+                       (["--clip-range", "0"], "TrainArgs.clip_range = 0.0: must be in (0, 1]")):
+        with pytest.raises(SystemExit) as exc:
+            ppo.parse_args(argv)
+        assert exc.value.code == 2 and text in capsys.readouterr().err

@@ -17,6 +17,7 @@ import argparse
 import csv
 import dataclasses
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -36,6 +37,7 @@ from dwenv.evaluation import evaluate  # noqa: E402
 from dwenv.learned import SB3Policy  # noqa: E402
 from dwenv.residual import ResidualSpec  # noqa: E402
 from dwenv.sb3 import DownwashVecEnv  # noqa: E402
+from dwenv.validation import check_int  # noqa: E402
 
 
 @dataclass
@@ -85,6 +87,11 @@ class TrainArgs:
     gamma: float = 0.99
     gae_lambda: float = 0.95
     ent_coef: float = 0.0
+    clip_range: float = 0.2
+    """PPO's clipping of the probability ratio, in (0, 1]"""
+    target_kl: float = 0.0
+    """stop an update's epochs early once the approximate KL divergence from the
+    rollout's policy exceeds 1.5x this (SB3's target_kl); 0 for no limit"""
     net_arch: list = field(default_factory=lambda: [128, 128])
     """hidden layers of the policy and value networks"""
     log_std_init: float = 0.0
@@ -107,6 +114,23 @@ class TrainArgs:
     """continue from the checkpoint out/latest.json names, with the same step count"""
     progress: bool = True
     """show a progress bar"""
+
+    def __post_init__(self) -> None:
+        own = "TrainArgs"
+        for name, lo in (("n_envs", 1), ("total_steps", 1), ("n_steps", 1), ("batch_size", 2),
+                         ("n_epochs", 1), ("checkpoint_every", 1), ("eval_every", 1),
+                         ("eval_episodes", 1), ("seed", 0), ("n_neighbors", 0)):
+            check_int(own, name, getattr(self, name), lo)
+        ranges = (("learning_rate", 0.0, math.inf, False), ("gamma", 0.0, 1.0, True),
+                  ("gae_lambda", 0.0, 1.0, False), ("clip_range", 0.0, 1.0, True),
+                  ("target_kl", 0.0, math.inf, False), ("ent_coef", 0.0, math.inf, False))
+        for name, lo, hi, lo_open in ranges:
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and \
+                (value > lo if lo_open else value >= lo) and value <= hi
+            if not ok:
+                left = "(" if lo_open else "["
+                raise ValueError(f"{own}.{name} = {value!r}: must be in {left}{lo:g}, {hi:g}]")
 
     def env_config(self, training: bool = False) -> EnvConfig:
         """The evaluation config; ``training=True`` applies ``terminate_on_collision``."""
@@ -140,12 +164,19 @@ def parse_args(argv=None) -> TrainArgs:
     values = {}
     if ns.config:
         values.update(json.loads(Path(ns.config).read_text()))
+    elif ns.resume:  # continue with the run's own settings unless flags say otherwise
+        saved = Path(ns.out or TrainArgs.out) / "args.json"
+        if saved.is_file():
+            values.update(json.loads(saved.read_text()))
     values.update({k: v for k, v in vars(ns).items() if k != "config" and v is not None})
     known = {f.name for f in dataclasses.fields(TrainArgs)}
     unknown = sorted(set(values) - known)
     if unknown:
         parser.error(f"unknown setting(s) {unknown}")
-    return TrainArgs(**values)
+    try:
+        return TrainArgs(**values)
+    except ValueError as exc:  # a bad value: say which and what is allowed, no traceback
+        parser.error(str(exc))
 
 
 def _field_docs() -> dict:
@@ -320,6 +351,7 @@ def main(argv=None) -> int:
         model = PPO("MlpPolicy", venv, learning_rate=args.learning_rate, n_steps=args.n_steps,
                     batch_size=args.batch_size, n_epochs=args.n_epochs, gamma=args.gamma,
                     gae_lambda=args.gae_lambda, ent_coef=args.ent_coef, seed=args.seed,
+                    clip_range=args.clip_range, target_kl=args.target_kl or None,
                     policy_kwargs={"net_arch": list(args.net_arch),
                                    "log_std_init": args.log_std_init},
                     tensorboard_log=str(out / "tb"), device="cpu", verbose=0)
