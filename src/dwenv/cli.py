@@ -193,6 +193,20 @@ def _add_criterion_args(p: argparse.ArgumentParser, rule_default: str) -> None:
     p.add_argument("--no-downwash", action="store_true", help="fly without downwash")
 
 
+def _add_eval_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policy", default="flocking",
+                   help="flocking, orca, orca_jet, nav or ppo:PATH.zip (default: %(default)s)")
+    p.add_argument("--scenario", default="paper")
+    p.add_argument("--shape", choices=("sphere", "cylinder"), default="sphere")
+    p.add_argument("--r-alpha", type=float, default=0.45)
+    p.add_argument("--h-alpha", type=float, default=1.2)
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-time", type=float, default=20.0)
+    _add_criterion_args(p, "latched")
+    p.add_argument("--out", default="results/eval")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dwenv", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -240,27 +254,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--every", type=int, default=4, help="draw every k-th step")
     p.set_defaults(func=cmd_replay)
 
-    for command in ("eval", "compare"):
-        if command == "eval":
-            p = sub.add_parser("eval", help="evaluate a planner on many episodes (CSV + JSON)")
-        else:
-            p = sub.add_parser("compare", help="evaluate two planners on the same episodes and "
-                                               "test the difference (McNemar)")
-        p.add_argument("--policy", default="flocking",
-                       help="flocking, orca, orca_jet, nav or ppo:PATH.zip (default: %(default)s)")
-        if command == "compare":
-            p.add_argument("--against", required=True,
-                           help="the policy to compare with (same names as --policy)")
-        p.add_argument("--scenario", default="paper")
-        p.add_argument("--shape", choices=("sphere", "cylinder"), default="sphere")
-        p.add_argument("--r-alpha", type=float, default=0.45)
-        p.add_argument("--h-alpha", type=float, default=1.2)
-        p.add_argument("--episodes", type=int, default=100)
-        p.add_argument("--seed", type=int, default=0)
-        p.add_argument("--max-time", type=float, default=20.0)
-        _add_criterion_args(p, "latched")
-        p.add_argument("--out", default="results/eval")
-        p.set_defaults(func=cmd_eval if command == "eval" else cmd_compare)
+    p = sub.add_parser("eval", help="evaluate a planner on many episodes (CSV + JSON)")
+    _add_eval_args(p)
+    p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("compare", help="evaluate two planners on the same episodes and test "
+                                       "the difference (McNemar)")
+    p.add_argument("--against", required=True,
+                   help="the policy to compare with (same names as --policy)")
+    _add_eval_args(p)
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("table1", help="reproduce the paper's Table 1")
     p.add_argument("--planners", nargs="+", default=["flocking", "orca"],

@@ -90,40 +90,39 @@ class SB3Policy:
             raise ValueError(f"SB3Policy observation = {observation!r}: only "
                              f"{OBSERVATION_FIELDS} may be set")
         self.observation = dict(observation or {})
-        self._obs_for = (None, None)  # (env config, the model's observation config)
         self.model = model
         self.deterministic = deterministic
         self.residual = residual
         self._base = residual.make_base() if residual is not None else None
-        self._base_for = (None, None)  # (env config, the planner's config), cached
+        self._for = (None, None, None)  # (env config, model's config, planner's config)
 
-    def _obs_config(self, config):
-        if self._obs_for[0] is not config:
+    def _configs(self, config):
+        """``(what the model observes with, what its planner flies with)`` for ``config``:
+        the training settings laid over it, computed once per config."""
+        if self._for[0] is not config:
             same = all(getattr(config, k) == v for k, v in self.observation.items())
-            self._obs_for = (config, config if same else config.replace(**self.observation))
-        return self._obs_for[1]
+            obs = config if same else config.replace(**self.observation)
+            base = self.residual.base_config(config) if self.residual is not None else None
+            self._for = (config, obs, base)
+        return self._for[1], self._for[2]
 
     def reset(self, config, state) -> None:
         expected = self.model.observation_space.shape
-        got = (observe(self._obs_config(config), state).shape[-1]
+        got = (observe(self._configs(config)[0], state).shape[-1]
                + (3 if self._base is not None else 0),)
         if expected != got:
             raise ValueError(f"the model observes {expected} features but this config gives "
                              f"{got}: n_neighbors and the residual must match the training "
                              "config")
         if self._base is not None:
-            self._base.reset(self._base_config(config), state)
-
-    def _base_config(self, config):
-        if self._base_for[0] is not config:
-            self._base_for = (config, self.residual.base_config(config))
-        return self._base_for[1]
+            self._base.reset(self._configs(config)[1], state)
 
     def act(self, config, state) -> np.ndarray:
-        obs = observe(self._obs_config(config), state)
+        obs_config, base_config = self._configs(config)
+        obs = observe(obs_config, state)
         base = None
         if self._base is not None:
-            base = self._base.act(self._base_config(config), state)
+            base = self._base.act(base_config, state)
             obs = augment(obs, base)
         b, n, d = obs.shape
         act, _ = self.model.predict(obs.reshape(b * n, d), deterministic=self.deterministic)

@@ -11,7 +11,6 @@ not know about. Training (``DownwashVecEnv(..., residual=...)``) and evaluation
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -57,7 +56,7 @@ class ResidualSpec:
         if self.base_shape is None or config.interaction == self.base_shape:
             return config
         s = self.base_shape
-        return dataclasses.replace(config, shape=s.kind, r_alpha=s.r_alpha, h_alpha=s.h_alpha)
+        return config.replace(shape=s.kind, r_alpha=s.r_alpha, h_alpha=s.h_alpha)
 
 
 def augment(obs: np.ndarray, base_action: np.ndarray) -> np.ndarray:

@@ -42,10 +42,9 @@ def nearest_neighbors(pos: np.ndarray, k: int, sensing_range: float,
     rel = pos[:, None, :, :] - pos[:, :, None, :]  # [b, i, j] = p_j - p_i
     d2 = np.einsum("bijk,bijk->bij", rel, rel)
     d2[:, np.arange(n), np.arange(n)] = np.inf
-    rank = d2
+    rank = d2  # self stays at +inf below too
     if vertical_scale != 1.0:
         rank = d2 + (vertical_scale**2 - 1.0) * rel[..., 2] ** 2
-        rank[:, np.arange(n), np.arange(n)] = np.inf
     m = min(k, n - 1)
     if m <= 0:
         return np.zeros((b, n, k), dtype=np.intp), np.zeros((b, n, k), dtype=bool)
