@@ -127,3 +127,35 @@ def test_dwenv_train_is_the_same_harness(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["train", "--help"])
     assert "usage: dwenv train" in capsys.readouterr().out
+
+
+def test_train_reaches_the_whole_envconfig(tmp_path):
+    """--set and a TOML --config's [env] table reach any EnvConfig field, nested ones too."""
+    cfg = tmp_path / "run.toml"
+    cfg.write_text('n_envs = 2\n[env]\nvehicle = "crazyflie"\n'
+                   '[env.downwash_params]\nforce_model = "gpd"\n')
+    out = tmp_path / "run"
+    cmd = [sys.executable, str(SCRIPT), "--config", str(cfg), *ARGS, "--out", str(out),
+           "--total-steps", "200", "--set", "quad.att_omega=40", "--set", "body_height=0.06",
+           "--checkpoint-every", "100000", "--eval-every", "100000"]
+    subprocess.run(cmd, capture_output=True, text=True, timeout=240, check=True)
+    flown = json.loads((out / "config.json").read_text())["config"]
+    assert flown["vehicle"] == "crazyflie"
+    assert flown["downwash_params"]["force_model"] == "gpd"
+    assert flown["quad"]["att_omega"] == 40 and flown["body_height"] == 0.06
+    assert flown["terminate_on_collision"] is True  # held-out evaluations end at a collision
+    saved = json.loads((out / "args.json").read_text())
+    assert saved["env"] == {"vehicle": "crazyflie", "downwash_params": {"force_model": "gpd"},
+                            "quad": {"att_omega": 40}, "body_height": 0.06}
+
+
+@pytest.mark.parametrize("flag, message", [
+    (["--set", "n_uavs=5"], "unknown EnvConfig field(s) ['n_uavs']; allowed:"),
+    (["--set", "downwash_params.force_model=nope"], "force_model"),
+    (["--set", "novalue"], "expected KEY=VALUE"),
+])
+def test_train_refuses_a_bad_override_before_any_work(tmp_path, flag, message):
+    cmd = [sys.executable, str(SCRIPT), *ARGS, "--out", str(tmp_path / "x"), *flag]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and message in res.stderr
+    assert not (tmp_path / "x").exists()

@@ -2,6 +2,7 @@
 
     dwenv train --scenario paper --shape cylinder --total-steps 2000000
     dwenv train --config train/configs/paper.json
+    dwenv train --set scenario_params.n_hover=5 --set downwash_params.force_model=gpd
     dwenv train --out runs/ppo --resume          # continue after a kill
 
 (``python train/ppo.py ...``, the design card's entry, runs the same code.)
@@ -34,9 +35,15 @@ torch.set_num_threads(1)
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
-from dwenv.config import EnvConfig, RewardWeights  # noqa: E402
+from dwenv.config import EnvConfig  # noqa: E402
 from dwenv.evaluation import evaluate  # noqa: E402
 from dwenv.learned import SB3Policy  # noqa: E402
+from dwenv.overrides import (  # noqa: E402
+    build_config,  # noqa: E402
+    load_config_file,
+    merge,
+    parse_sets,
+)
 from dwenv.provenance import dumps, provenance, write_json  # noqa: E402
 from dwenv.residual import ResidualSpec  # noqa: E402
 from dwenv.sb3 import DownwashVecEnv  # noqa: E402
@@ -117,9 +124,14 @@ class TrainArgs:
     """continue from the checkpoint out/latest.json names, with the same step count"""
     progress: bool = True
     """show a progress bar"""
+    env: dict = field(default_factory=dict)
+    """EnvConfig overrides over the fields above, nested as in --set (e.g.
+    {"vehicle": "crazyflie", "downwash_params": {"force_model": "gpd"}}); --set adds to it"""
 
     def __post_init__(self) -> None:
         own = "TrainArgs"
+        if not isinstance(self.env, dict):
+            raise ValueError(f"{own}.env = {self.env!r}: must be a dict of EnvConfig overrides")
         for name, lo in (("n_envs", 1), ("total_steps", 1), ("n_steps", 1), ("batch_size", 2),
                          ("n_epochs", 1), ("checkpoint_every", 1), ("eval_every", 1),
                          ("eval_episodes", 1), ("seed", 0), ("n_neighbors", 0)):
@@ -136,13 +148,22 @@ class TrainArgs:
                 raise ValueError(f"{own}.{name} = {value!r}: must be in {left}{lo:g}, {hi:g}]")
 
     def env_config(self, training: bool = False) -> EnvConfig:
-        """The evaluation config; ``training=True`` applies ``terminate_on_collision``."""
-        return EnvConfig(scenario=self.scenario, scenario_params=dict(self.scenario_params),
-                         shape=self.shape, r_alpha=self.r_alpha,
-                         h_alpha=self.h_alpha, downwash=self.downwash, max_time=self.max_time,
-                         arrival_rule=self.arrival_rule, reward=RewardWeights(**self.reward),
-                         n_neighbors=self.n_neighbors, neighbor_metric=self.neighbor_metric,
-                         terminate_on_collision=self.terminate_on_collision or not training)
+        """The evaluation config; ``training=True`` applies ``terminate_on_collision``.
+
+        Built like every other door's (:func:`dwenv.overrides.build_config`): the run's own
+        fields, then ``env`` over them, validated by ``EnvConfig``. Held-out evaluations
+        always end at the first collision, as ``dwenv eval`` does.
+        """
+        base = dict(scenario=self.scenario, scenario_params=dict(self.scenario_params),
+                    shape=self.shape, r_alpha=self.r_alpha, h_alpha=self.h_alpha,
+                    downwash=self.downwash, max_time=self.max_time,
+                    arrival_rule=self.arrival_rule, reward=dict(self.reward),
+                    n_neighbors=self.n_neighbors, neighbor_metric=self.neighbor_metric,
+                    terminate_on_collision=self.terminate_on_collision)
+        over = dict(self.env)
+        if not training:
+            over["terminate_on_collision"] = True
+        return build_config(base, over)
 
     def residual(self) -> ResidualSpec | None:
         return ResidualSpec(self.residual_base, self.residual_scale) if self.residual_base else None
@@ -150,9 +171,16 @@ class TrainArgs:
 
 def parse_args(argv=None, prog: str | None = None) -> TrainArgs:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    parser.add_argument("--config", help="JSON file with TrainArgs keys (flags override it)")
+    parser.add_argument("--config", metavar="FILE",
+                        help="TOML or JSON file with these settings' keys (flags override it); "
+                             "its [env] table holds EnvConfig overrides")
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE", dest="sets",
+                        help="override any EnvConfig field, nested ones with a dot "
+                             "(repeatable): --set vehicle=crazyflie --set quad.att_omega=40")
     docs = _field_docs()
     for f in dataclasses.fields(TrainArgs):
+        if f.name == "env":  # reached by --set and the config file's [env] table
+            continue
         flag = "--" + f.name.replace("_", "-")
         if f.type in ("bool", bool):
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
@@ -165,20 +193,25 @@ def parse_args(argv=None, prog: str | None = None) -> TrainArgs:
             parser.add_argument(flag, type=kind, default=None, help=docs.get(f.name))
     ns = parser.parse_args(argv)
     values = {}
-    if ns.config:
-        values.update(json.loads(Path(ns.config).read_text()))
-    elif ns.resume:  # continue with the run's own settings unless flags say otherwise
-        saved = Path(ns.out or TrainArgs.out) / "args.json"
-        if saved.is_file():
-            values.update(json.loads(saved.read_text()))
-    values.update({k: v for k, v in vars(ns).items() if k != "config" and v is not None})
-    known = {f.name for f in dataclasses.fields(TrainArgs)}
-    unknown = sorted(set(values) - known)
-    if unknown:
-        parser.error(f"unknown setting(s) {unknown}")
     try:
-        return TrainArgs(**values)
-    except ValueError as exc:  # a bad value: say which and what is allowed, no traceback
+        if ns.config:
+            values.update(load_config_file(ns.config))
+        elif ns.resume:  # continue with the run's own settings unless flags say otherwise
+            saved = Path(ns.out or TrainArgs.out) / "args.json"
+            if saved.is_file():
+                values.update(json.loads(saved.read_text()))
+        values.update({k: v for k, v in vars(ns).items()
+                       if k not in ("config", "sets") and v is not None})
+        known = {f.name for f in dataclasses.fields(TrainArgs)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            parser.error(f"unknown setting(s) {unknown}; allowed: {sorted(known)} "
+                         "(EnvConfig fields go under env, or in --set)")
+        values["env"] = merge(values.get("env") or {}, parse_sets(ns.sets))
+        args = TrainArgs(**values)
+        args.env_config(training=True)  # refuse a bad EnvConfig now, before any work
+        return args
+    except (ValueError, TypeError) as exc:  # a bad value: say which and what is allowed
         parser.error(str(exc))
 
 
