@@ -81,3 +81,55 @@ def test_frames_are_readable_sized_and_marked(monkeypatch):
     human = dwenv.parallel_env(render_mode="human", max_time=0.1)
     with pytest.raises(RuntimeError, match=r"render_mode='human' needs a display.*rgb_array"):
         human.reset(seed=0)
+
+
+class FakeClock:
+    """A wall clock that advances only when slept on or told to (a frame's cost)."""
+
+    def __init__(self):
+        self.now = 0.0
+        self.slept = 0.0
+
+    def __call__(self):
+        return self.now
+
+    def sleep(self, s):
+        assert s >= 0
+        self.now += s
+        self.slept += s
+
+
+def test_pacer_holds_a_fast_simulation_to_real_time():
+    """Steps that cost nothing: the pacer sleeps each step's dt and draws at fps."""
+    from dwenv.rendering.pacing import RealTimePacer
+
+    clock = FakeClock()
+    pacer = RealTimePacer(25, clock=clock, sleep=clock.sleep)
+    pacer.start(0.0)
+    drawn = [k for k in range(1, 201) if pacer.due(k * 0.01)]
+    assert clock.now == pytest.approx(2.0)  # 2 s simulated took 2 s of wall time
+    assert len(drawn) == 50 and pacer.dropped == 0  # 25 frames per simulated second
+    assert drawn[:3] == [4, 8, 12]
+
+
+def test_pacer_drops_frames_when_drawing_is_slow_but_keeps_real_time():
+    """A frame costs 0.1 s: the pacer drops frames rather than play in slow motion."""
+    from dwenv.rendering.pacing import RealTimePacer
+
+    clock = FakeClock()
+    pacer = RealTimePacer(25, clock=clock, sleep=clock.sleep)
+    pacer.start(0.0)
+    for k in range(1, 1001):
+        t = k * 0.01
+        if pacer.due(t, last=k == 1000):
+            clock.now += 0.1  # the frame's cost
+        assert pacer.lag(t) <= 0.04 + 0.1 + 1e-9  # behind by at most a period and a frame
+    assert clock.now == pytest.approx(10.0, abs=0.14 + 1e-9)  # 10 s simulated: 10 s wall + lag
+    assert 80 <= pacer.drawn <= 101 and pacer.dropped > 0  # about 1 / 0.1 s frames a second
+
+
+def test_pacer_refuses_a_bad_fps():
+    from dwenv.rendering.pacing import RealTimePacer
+
+    with pytest.raises(ValueError, match="fps = 0"):
+        RealTimePacer(0)

@@ -18,6 +18,7 @@ from dwenv.core import engine
 from dwenv.core.observation import global_state as _global_state
 from dwenv.core.observation import obs_dim, observe, state_dim
 from dwenv.core.reward import default_reward
+from dwenv.rendering.pacing import RealTimePacer
 
 
 class DownwashParallelEnv(ParallelEnv):
@@ -86,6 +87,7 @@ class DownwashParallelEnv(ParallelEnv):
         self._state = None
         self._viewer = viewer
         self._trail: list[np.ndarray] = []
+        self._pacer = RealTimePacer(self.metadata["render_fps"])  # human mode's clock
 
     # -- spaces (the same objects every call) -------------------------------------------
     @functools.cache  # noqa: B019 - one env, a fixed set of agents
@@ -117,6 +119,7 @@ class DownwashParallelEnv(ParallelEnv):
         infos = {a: {} for a in self.agents}
         if self.render_mode == "human":
             self.render()
+            self._pacer.start(float(self._state.t[0]))
         return obs, infos
 
     def step(self, actions: dict):
@@ -144,8 +147,8 @@ class DownwashParallelEnv(ParallelEnv):
             for a in self.agents:
                 infos[a]["episode_stats"] = summary
             self.agents = []
-        if self.render_mode == "human":
-            self.render()
+        if self.render_mode == "human" and self._pacer.due(float(s.t[0]), last=term or trunc):
+            self.render()  # at real time: frames drawn at most render_fps, dropped when late
         return obs, rewards, terminations, truncations, infos
 
     def _action_array(self, actions: dict) -> np.ndarray:

@@ -106,27 +106,45 @@ class Viewer:
         hovering = (np.zeros(n, bool) if frame.hovering is None
                     else np.asarray(frame.hovering, bool))
         role = np.where(hovering, HOVER_COLOR, CROSS_COLOR)
+        # Lines go in as a few collections, not one artist per line: a 3D line artist
+        # rescales the axes on creation, which was most of a frame's cost at N = 20.
+        groups: dict[str, tuple[list, list, list]] = {"solid": ([], [], []),
+                                                        "dashed": ([], [], [])}
+
+        def lines(seg_list, color, lw, alpha, style="solid"):
+            from matplotlib.colors import to_rgba
+
+            segs, rgba, widths = groups[style]
+            for k, seg in enumerate(seg_list):
+                segs.append(seg)
+                rgba.append(to_rgba(color[k] if isinstance(color, list) else color, alpha))
+                widths.append(lw)
+
         # trails, in each UAV's role colour
-        for i in range(n):
-            ax.plot(frame.trail[:, i, 0], frame.trail[:, i, 1], frame.trail[:, i, 2],
-                    color=role[i], lw=0.7, alpha=0.45)
+        if frame.trail.shape[0] > 1:
+            lines([frame.trail[:, i] for i in range(n)], list(role), 0.7, 0.45)
         # goals: each crossing UAV joined to its own goal
-        for i in np.flatnonzero(~hovering):
-            ax.plot(*np.stack([frame.pos[i], frame.goal[i]]).T, color=CROSS_COLOR, lw=0.6,
-                    ls="--", alpha=0.6)
+        lines([np.stack([frame.pos[i], frame.goal[i]]) for i in np.flatnonzero(~hovering)],
+              CROSS_COLOR, 0.6, 0.6, "dashed")
         ax.scatter(frame.goal[:, 0], frame.goal[:, 1], frame.goal[:, 2], marker="x",
                    c=list(role), s=22, linewidths=1.0)
         # jets: a stub down each body axis, and a line to each UAV it hits
         axis = rot[:, :, 2]
-        for i in range(n):
-            tip = frame.pos[i] - 0.5 * axis[i]
-            ax.plot(*np.stack([frame.pos[i], tip]).T, color="tab:cyan", lw=0.6, alpha=0.5)
-            for j in np.flatnonzero(frame.in_jet[i]):
-                ax.plot(*np.stack([frame.pos[i], frame.pos[j]]).T,
-                        color=self._cmap(strength[j]), lw=2.0, alpha=0.95)
+        lines([np.stack([frame.pos[i], frame.pos[i] - 0.5 * axis[i]]) for i in range(n)],
+              "tab:cyan", 0.6, 0.5)
+        hit_i, hit_j = np.nonzero(frame.in_jet)
+        lines([np.stack([frame.pos[i], frame.pos[j]]) for i, j in zip(hit_i, hit_j, strict=True)],
+              [self._cmap(strength[j]) for j in hit_j], 2.0, 0.95)
         if self.show_shapes and self.shape is not None:
             for i in range(n):
-                self._draw_shape(frame.pos[i])
+                wire = self._shape_lines(frame.pos[i])
+                lines(wire, "tab:blue", 0.3, 0.35)
+        from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+        for style, (segs, rgba, widths) in groups.items():
+            if segs:
+                ax.add_collection3d(Line3DCollection(segs, colors=rgba, linewidths=widths,
+                                                     linestyles=style))
         # bodies: tilted discs filled by the push felt, edged by role
         ang = np.linspace(0, 2 * np.pi, 16, endpoint=False)
         ring = self.r_uav * np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=-1)
@@ -162,7 +180,8 @@ class Viewer:
         self.fig.canvas.draw()
         return np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()
 
-    def _draw_shape(self, centre: np.ndarray) -> None:
+    def _shape_lines(self, centre: np.ndarray) -> list[np.ndarray]:
+        """The interaction shape around ``centre`` as wireframe polylines."""
         # Half the interaction radius around each UAV: two such regions touch exactly when
         # the pair interacts (the pair's region has radius r_alpha).
         s = self.shape
@@ -179,7 +198,9 @@ class Viewer:
             x = centre[0] + r * np.outer(np.cos(u), np.ones(2))
             y = centre[1] + r * np.outer(np.sin(u), np.ones(2))
             z = centre[2] + np.outer(np.ones_like(u), zz)
-        self.ax.plot_wireframe(x, y, z, color="tab:blue", lw=0.3, alpha=0.35)
+        grid = np.stack([x, y, z], axis=-1)  # (13, k, 3): rows along u, columns along v
+        return [grid[:, k] for k in range(grid.shape[1])] + \
+            [grid[m] for m in range(grid.shape[0] - 1)]
 
     def _set_bounds(self, frame: Frame) -> None:
         if self.bounds is None:  # fitted once, at the first frame; the floor at z = 0
