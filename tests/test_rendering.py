@@ -125,7 +125,8 @@ def test_pacer_drops_frames_when_drawing_is_slow_but_keeps_real_time():
             clock.now += 0.1  # the frame's cost
         assert pacer.lag(t) <= 0.04 + 0.1 + 1e-9  # behind by at most a period and a frame
     assert clock.now == pytest.approx(10.0, abs=0.14 + 1e-9)  # 10 s simulated: 10 s wall + lag
-    assert 80 <= pacer.drawn <= 101 and pacer.dropped > 0  # about 1 / 0.1 s frames a second
+    # at most one frame per 0.1 s of wall time, plus the first and the last
+    assert 80 <= pacer.drawn <= 102 and pacer.dropped > 0
 
 
 def test_pacer_refuses_a_bad_fps():
