@@ -42,3 +42,89 @@ def test_sb3_module_without_sb3_names_the_extra(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_sb3)
     with pytest.raises(ModuleNotFoundError, match=r"the 'train' extra: pip install torch==2.13.0"):
         import dwenv.sb3  # noqa: F401
+
+
+def test_committed_models_resolve_by_name_and_bad_names_list_them(tmp_path):
+    from dwenv.models import MODELS_DIR, available, resolve
+
+    assert available() == ["residual_orca_jet_sphere", "residual_orca_sphere"]
+    for name in available():
+        zip_ = resolve(name)
+        assert zip_ == MODELS_DIR / f"{name}.zip" and zip_.stat().st_size < 5_000_000
+        assert resolve(f"{name}.zip") == zip_
+        assert (MODELS_DIR / f"{name}.json").is_file()  # its training arguments ship too
+    own = tmp_path / "mine.zip"
+    own.write_bytes(b"x")
+    assert resolve(own) == own and resolve(tmp_path / "mine") == own  # a path wins
+    with pytest.raises(ValueError, match=r"no committed model of that name.*residual_orca"):
+        resolve("residual_orca_cylinder")
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    """The package as a built wheel installs it, away from the source tree."""
+    import subprocess
+    import sys
+
+    root = tmp_path_factory.mktemp("wheel")
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", str(ROOT), "--no-deps",
+                    "--no-build-isolation", "-w", str(root / "dist")], check=True,
+                   capture_output=True, timeout=300)
+    wheel = next((root / "dist").glob("dwenv-*.whl"))
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target",
+                    str(root / "site"), str(wheel)], check=True, capture_output=True,
+                   timeout=300)
+    return wheel, root / "site", root
+
+
+def test_wheel_holds_the_data_the_models_and_the_baselines(installed):
+    import zipfile
+
+    names = set(zipfile.ZipFile(installed[0]).namelist())
+    for need in ("dwenv/models/residual_orca_jet_sphere.zip",
+                 "dwenv/models/residual_orca_jet_sphere.json", "dwenv/models/README.md",
+                 "dwenv/data/downwash_bins.csv", "dwenv/data/stacks.csv",
+                 "dwenv/baselines/orca.py", "dwenv/training.py", "dwenv/py.typed"):
+        assert need in names, need
+    assert not any(n.startswith(("baselines/", "tests/", "models/")) for n in names)
+    entry = next(n for n in names if n.endswith("entry_points.txt"))
+    assert "dwenv = dwenv.cli:main" in zipfile.ZipFile(installed[0]).read(entry).decode()
+
+
+def test_installed_wheel_runs_every_command(installed):
+    """Every CLI command from the installed wheel, in a folder with no source tree."""
+    import os
+    import subprocess
+    import sys
+
+    _, site, work = installed
+    env = {**os.environ, "PYTHONPATH": str(site), "MPLBACKEND": "Agg"}
+    short = ["--episodes", "1", "--max-time", "1"]
+    commands = [
+        ["--version"],
+        ["eval", "--policy", "ppo:residual_orca_jet_sphere", *short, "--out", "e"],
+        ["compare", "--policy", "orca", "--against", "orca_jet", *short, "--out", "c"],
+        ["table1", "--episodes", "1", "--planners", "orca", "--set", "max_time=1",
+         "--out", "t"],
+        ["record", "--policy", "orca_jet", "--max-time", "0.5", "--out", "r.npz"],
+        ["replay", "r.npz", "--out", "r.gif", "--every", "25"],
+        ["fig4", "--duration", "1", "--no-plot", "--out", "f"],
+        ["force-curve", "--out", "fc"],
+        ["flocking-factors", "--episodes", "1", "--out", "ff"],
+        ["train", "--scenario", "random", "--scenario-params", '{"n": 2}', "--n-envs", "1",
+         "--max-time", "0.5", "--n-steps", "16", "--batch-size", "32", "--n-epochs", "1",
+         "--total-steps", "64", "--eval-episodes", "1", "--no-progress", "--out", "tr"],
+    ]
+    for args in commands:
+        res = subprocess.run([sys.executable, "-m", "dwenv.cli", *args], cwd=work, env=env,
+                             capture_output=True, text=True, timeout=600)
+        assert res.returncode == 0, (args, res.stderr[-2000:])
+        if args == ["--version"]:
+            assert res.stdout.strip() == "dwenv 0.1.0"
+    for out in ("e", "c", "t", "f", "fc", "ff", "tr"):
+        assert any((work / out).iterdir()), out
+    assert (work / "r.gif").stat().st_size > 1000
+    # the wheel's own code ran, not the source tree's
+    res = subprocess.run([sys.executable, "-c", "import dwenv; print(dwenv.__file__)"],
+                         cwd=work, env=env, capture_output=True, text=True, check=True)
+    assert res.stdout.startswith(str(site))

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 
@@ -18,7 +17,9 @@ def training_args(model_path) -> dict | None:
     Looks for ``<model>.json``, then ``args.json`` in the model's folder and the one above
     (``checkpoints/``); a file counts when it holds a ``scenario`` key.
     """
-    path = Path(model_path)
+    from dwenv.models import resolve
+
+    path = resolve(model_path)
     for cand in (path.with_suffix(".json"), path.parent / "args.json",
                  path.parent.parent / "args.json"):
         if cand.is_file():
@@ -59,7 +60,8 @@ class SB3Policy:
     batched policy: every UAV's observation goes through the shared network at once.
 
     Args:
-        model: A loaded SB3 model, or the path of a saved ``.zip`` (PPO).
+        model: A loaded SB3 model, the path of a saved ``.zip`` (PPO), or the name of a
+            committed model (:mod:`dwenv.models`, e.g. ``"residual_orca_jet_sphere"``).
         deterministic: Use the mean action (evaluation) rather than a sample.
         residual: The planner the model corrects (:mod:`dwenv.residual`). For a path it
             defaults to what the training arguments beside the model say.
@@ -77,22 +79,18 @@ class SB3Policy:
         # changes the floats and so (the paper scenario is chaotic) whole episodes.
         torch.set_num_threads(1)
         if isinstance(model, (str, bytes)) or hasattr(model, "__fspath__"):
-            from pathlib import Path
 
             from stable_baselines3 import PPO
 
-            path = Path(model if not isinstance(model, bytes) else model.decode())
-            if not path.is_file():
-                raise ValueError(f"model = {str(path)!r}: no such file; give the path of a "
-                                 "saved SB3 PPO .zip (for example models/"
-                                 "ppo_residual_orca_jet_sphere.zip)")
+            from dwenv.models import resolve
 
-            args = training_args(model)
+            path = resolve(model if not isinstance(model, bytes) else model.decode())
+            args = training_args(path)
             if residual is None:
                 residual = residual_spec(args)
             if observation is None:
                 observation = observation_options(args)
-            model = PPO.load(model, device="cpu")
+            model = PPO.load(path, device="cpu")
         unknown = set(observation or {}) - set(OBSERVATION_FIELDS)
         if unknown:
             raise ValueError(f"SB3Policy observation = {observation!r}: only "
