@@ -25,3 +25,47 @@ def test_orca_cylinder_same_success_through_every_door(tmp_path, capsys):
     cli = json.loads((tmp_path / "eval_orca_cylinder.json").read_text())
     assert cli["aggregates"]["success_rate"] == py.aggregates["success_rate"]
     assert cli["config"]["arrival_rule"] == "latched"
+
+
+def test_figure_titles_state_model_vehicle_and_criterion():
+    from dwenv.experiments import fig4, table1
+    from dwenv.physics import DownwashParams
+
+    t = fig4.figure_title(fig4.Fig4Config(downwash=DownwashParams.bounded(), vehicle="paper",
+                                          arrival_tol=0.2))
+    assert "force bounded" in t and "vehicle paper" in t and "within 0.2 m" in t
+    cfg = table1.Table1Config(vehicle="crazyflie", arrival_rule="simultaneous")
+    c = table1.describe_criterion(cfg)
+    assert "vehicle crazyflie" in c and "simultaneous" in c and "within 0.1 m" in c
+    assert table1.describe_downwash(cfg) == "on (model jet)"
+
+
+def test_vecenv_door_flies_the_same_episodes_as_evaluate():
+    """DownwashVecEnv from the same EnvConfig: same defaults, same episodes as evaluate."""
+    import numpy as np
+    import pytest
+
+    pytest.importorskip("stable_baselines3")
+    from dwenv.sb3 import DownwashVecEnv
+
+    cfg = dwenv.EnvConfig(scenario="random", scenario_params={"n": 3}, max_time=1.0)
+    venv = DownwashVecEnv(cfg, n_envs=2)
+    assert venv.config == cfg and venv.config.arrival_rule == "latched"
+    assert venv.config.downwash_params.force_model == "jet"
+    venv.seed(5)
+    venv.reset()
+    pol = OrcaPolicy()
+    pol.reset(venv.config, venv._state)
+    done_stats = {}
+    for _ in range(200):
+        act = pol.act(venv.config, venv._state)
+        _, _, dones, infos = venv.step(act.reshape(-1, 3))
+        for k in range(2):
+            if dones[3 * k] and k not in done_stats:
+                done_stats[k] = infos[3 * k]["episode_stats"]
+        if len(done_stats) == 2:
+            break
+    ref = evaluate(OrcaPolicy(), cfg, 2, 5, progress=False).records
+    for k in range(2):
+        assert done_stats[k]["success"] == ref[k]["success"]
+        np.testing.assert_allclose(done_stats[k]["time"], ref[k]["time"])

@@ -41,7 +41,8 @@ def cmd_fig4(args: argparse.Namespace) -> int:
                                  else {"att_omega": args.att_omega}),
                         "arrival_tol": args.arrival_tol}, over)
     config = fig4.Fig4Config(arrival_tol=env.arrival_tol, duration=args.duration, dt=env.dt,
-                             downwash=env.downwash_params, quad=env.quad)
+                             downwash=env.downwash_params, quad=env.quad,
+                             vehicle=env.vehicle_profile.name)
     metrics, trajs = fig4.run(config)
     print(fig4.format_table(metrics, config))
     out = Path(args.out)

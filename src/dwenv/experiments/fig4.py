@@ -51,6 +51,8 @@ class Fig4Config:
         nav: Navigational feedback gains (eq. 23) and V_max.
         quad: Quadrotor dynamics.
         downwash: Downwash model; each case overrides ``tilt`` and ``torque``.
+        vehicle: The name of the vehicle profile ``quad`` and ``downwash`` came from (a
+            label for the outputs' titles; ``dwenv fig4 --vehicle`` sets all three).
     """
 
     dt: float = 0.01
@@ -60,6 +62,7 @@ class Fig4Config:
     nav: NavigationParams = field(default_factory=NavigationParams)
     quad: QuadrotorParams = field(default_factory=QuadrotorParams)
     downwash: DownwashParams = field(default_factory=DownwashParams)
+    vehicle: str = "paper"
 
     def __post_init__(self) -> None:
         for name in ("dt", "duration", "arrival_tol"):
@@ -162,8 +165,8 @@ def _fmt(x, digits=2) -> str:
 def format_table(metrics: dict, config: Fig4Config) -> str:
     """Our numbers beside the paper's, as a plain-text table."""
     lines = [
-        f"Fig. 4 reproduction (arrival tolerance {config.arrival_tol} m, dt {config.dt} s, "
-        f"force {config.downwash.force_model}"
+        f"Fig. 4 reproduction (vehicle {config.vehicle}, arrival tolerance {config.arrival_tol} m,"
+        f" dt {config.dt} s, force {config.downwash.force_model}"
         + (f", overlap {config.downwash.overlap}"
            if config.downwash.force_model in ("bounded", "paper") else "")
         + f", torque {config.downwash.torque_model}/{config.downwash.torque_sign}, "
@@ -231,6 +234,14 @@ def save_outputs(metrics: dict, trajs: dict, config: Fig4Config, out_dir: Path,
     return written
 
 
+def figure_title(config: Fig4Config) -> str:
+    """The figure's title: the downwash model, the vehicle and the settling criterion."""
+    d = config.downwash
+    return (f"Bottom UAV under the top UAV's downwash: force {d.force_model}, torque "
+            f"{d.torque_model}/{d.torque_sign}, vehicle {config.vehicle} (r_uav {d.r_uav:.4g} m);"
+            f" settled = stays within {config.arrival_tol} m of its target")
+
+
 def plot_fig4(metrics: dict, trajs: dict, config: Fig4Config, path: Path) -> Path:
     """A figure like the paper's Fig. 4: the bottom UAV's position in each case."""
     import matplotlib
@@ -263,8 +274,7 @@ def plot_fig4(metrics: dict, trajs: dict, config: Fig4Config, path: Path) -> Pat
         ax2.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7, loc="upper right")
     axes[1, 0].legend(fontsize=7)
-    fig.suptitle(f"Bottom UAV under the top UAV's downwash (force {config.downwash.force_model}, "
-                 f"torque {config.downwash.torque_model}/{config.downwash.torque_sign})")
+    fig.suptitle(figure_title(config), fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

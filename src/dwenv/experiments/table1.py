@@ -160,6 +160,14 @@ def describe_downwash(cfg: Table1Config) -> str:
     return f"on (model {env.downwash_params.force_model})" if env.downwash else "off"
 
 
+def describe_criterion(cfg: Table1Config) -> str:
+    """The vehicle and the success criterion, for the figure's title."""
+    env = cfg.env_config("sphere", 0.45)
+    return (f"vehicle {env.vehicle_profile.name}; success: every UAV arrived ({env.arrival_rule}, "
+            f"within {env.arrival_tol} m), no collision, within {env.max_time} s; planner "
+            f"horizons {cfg.planner_rule}")
+
+
 def _f(x, spec=".2f"):
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
 
@@ -219,11 +227,13 @@ def save(rows: list[dict], cfg: Table1Config, out_dir: Path, plot: bool = True) 
                    "rows": rows})
     paths.append(p)
     if plot:
-        paths.append(plot_table(rows, out_dir / "table1.png", downwash=describe_downwash(cfg)))
+        paths.append(plot_table(rows, out_dir / "table1.png", downwash=describe_downwash(cfg),
+                                criterion=describe_criterion(cfg)))
     return paths
 
 
-def plot_table(rows: list[dict], path: Path, downwash: str = "on (model jet)") -> Path:
+def plot_table(rows: list[dict], path: Path, downwash: str = "on (model jet)",
+               criterion: str = "") -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -256,7 +266,8 @@ def plot_table(rows: list[dict], path: Path, downwash: str = "on (model jet)") -
         ax.grid(axis="y", alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle(f"Table 1: paper scenario, downwash {downwash} "
-                 "(bars: 95% intervals; paper: with downwash)")
+                 "(bars: 95% intervals; paper: with downwash)"
+                 + (f"\n{criterion}" if criterion else ""), fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
