@@ -1,5 +1,17 @@
 """One config, one set of defaults: the same setup gives the same answer through every
-door (issue 10, part 1): ``evaluate`` with ``EnvConfig``, the ParallelEnv, and the CLI."""
+door (issue 10, part 1): ``evaluate`` with ``EnvConfig``, the ParallelEnv, the VecEnv
+and the CLI.
+
+Issue 10's other reproductions are tested beside the code they concern:
+the CLI's reach (``--set``, ``--config``, ``--version``, ``record --policy``, ``table1
+--planners orca_jet``) in test_overrides.py and test_train.py; strict JSON, the config
+and version in every output, per-episode seeds, and the named errors (scenario_params
+keys, a reward dict, ``ppo:nonexist.zip``, ``replay missing.npz``, a reward_fn's shape,
+a start below the ground) in test_provenance.py; ``max_cycles_test``, the seeded README
+loop and the RL.md quick start in test_env_api.py and test_sb3.py; TorchRL in
+test_torchrl.py; the frames and human mode's pacing in test_rendering.py; the
+installed wheel in test_packaging.py.
+"""
 
 from __future__ import annotations
 
