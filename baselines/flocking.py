@@ -8,7 +8,7 @@ env's :class:`dwenv.shapes.Shape`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -187,10 +187,20 @@ class FlockingPolicy:
     """
 
     def __init__(self, params: FlockingParams | None = None, order: str = "rule_then_limit",
-                 rule: str = "vehicle"):
+                 rule: str = "vehicle", overrides: dict | None = None):
         from dwenv.policy import PLANNER_RULES
 
         self.params = params
+        # FlockingParams fields laid over the params derived from the config (a sweep's or
+        # the shape tuner's planner parameters), checked now
+        self.overrides = dict(overrides or {})
+        if self.overrides:
+            allowed = {f.name for f in fields(FlockingParams)}
+            bad = sorted(set(self.overrides) - allowed)
+            if bad:
+                raise ValueError(f"unknown FlockingParams field(s) {bad}; allowed: "
+                                 f"{sorted(allowed)}")
+            replace(FlockingParams(), **self.overrides)
         check_choice("FlockingPolicy", "order", order, FLOCKING_ORDERS)
         check_choice("FlockingPolicy", "rule", rule, PLANNER_RULES)
         self.order = order
@@ -200,10 +210,11 @@ class FlockingPolicy:
         if self.params is not None:
             return self.params
         vehicle = self.rule == "vehicle"
-        return FlockingParams(nav=NavigationParams(v_max=config.v_max), a_max=config.a_max,
-                              lookahead=config.response_time if vehicle else 0.0,
-                              nav_limit=0.5 * config.a_max if vehicle else None,
-                              order=self.order)
+        derived = FlockingParams(nav=NavigationParams(v_max=config.v_max), a_max=config.a_max,
+                                 lookahead=config.response_time if vehicle else 0.0,
+                                 nav_limit=0.5 * config.a_max if vehicle else None,
+                                 order=self.order)
+        return replace(derived, **self.overrides) if self.overrides else derived
 
     def reset(self, config, state) -> None:
         pass

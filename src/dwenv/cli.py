@@ -2,13 +2,16 @@
 
 ``dwenv fig4`` reproduces the paper's Fig. 4 downwash scenario; ``dwenv force-curve``
 plots every downwash model against the measured data (docs/MODEL.md); ``dwenv record``
-and ``dwenv replay`` save an episode and turn it into a video.
+and ``dwenv replay`` save an episode and turn it into a video; ``dwenv sweep`` runs a
+grid of configs x policies on Ray (docs/SWEEPS.md).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import time
 from pathlib import Path
 
 
@@ -234,12 +237,75 @@ def cmd_table1(args: argparse.Namespace) -> int:
         downwash=not args.no_downwash, ppo=args.ppo, att_omega=args.att_omega,
         force_model=args.force_model or "jet", vehicle=args.vehicle, dynamics=args.dynamics,
         planner_rule=args.planner_rule, overrides=_overrides(args))
-    rows = table1.run(cfg)
-    print(table1.format_table(rows, cfg))
     out = _out_dir(args, "table1", "paper", cfg)
+    workers = _workers(args)
+    if args.fresh:
+        _drop_journal(out)
+    start = time.perf_counter()
+    rows = table1.run(cfg, workers=workers, out=out, address=args.address)
+    wall = time.perf_counter() - start
+    print(table1.format_table(rows, cfg))
+    where = args.address or f"{workers or os.cpu_count()} worker(s)"
+    print(f"wall time {wall:.1f} s on {where} ({sum(r['wall_s'] for r in rows):.1f} s of "
+          "episode work; cells finished in an earlier run are reused, --fresh reruns them)")
     for path in table1.save(rows, cfg, out):
         print(f"wrote {path}")
     return 0
+
+
+def _workers(args: argparse.Namespace) -> int | None:
+    """``--workers``, or all cores where Ray is installed and 1 (this process) where not."""
+    if args.workers is not None:
+        return args.workers
+    if args.address:
+        return None
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is None:
+        print("ray is not installed: running in this process (pip install 'dwenv[sweep]' "
+              "to use every core)", file=sys.stderr)
+        return 1
+    return None
+
+
+def _drop_journal(out: Path) -> None:
+    for name in ("cells.jsonl", "chunks.jsonl"):
+        (out / name).unlink(missing_ok=True)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from dwenv.provenance import config_hash, write_json
+    from dwenv.sweep import load_spec, run_sweep
+    from dwenv.sweep.plot import plot_sweep, write_summary
+
+    spec = load_spec(args.spec)
+    out = Path(args.out) if args.out else Path("results") / (
+        f"sweep_{Path(args.spec).stem}_{config_hash(spec)}")
+    if args.fresh:
+        _drop_journal(out)
+    cells = spec.expand()
+    workers = _workers(args)
+    print(f"sweep {args.spec}: {len(cells)} cells x {spec.episodes} episodes into {out}")
+    start = time.perf_counter()
+    records = run_sweep(spec, out, workers=workers, address=args.address,
+                        progress=not args.no_progress)
+    wall = time.perf_counter() - start
+    summary = out / "summary.csv"
+    write_summary(records, summary)
+    write_json(out / "sweep.json", {**_provenance_only(), "spec": spec, "cells": len(cells),
+                                    "wall_s_last_run": wall, "workers": workers,
+                                    "address": args.address})
+    print(f"{len(records)} cells in {out / 'cells.jsonl'}; wall time {wall:.1f} s")
+    print(f"wrote {summary}")
+    if args.plot:
+        print(f"wrote {plot_sweep(records, out / 'sweep.png')}")
+    return 0
+
+
+def _provenance_only() -> dict:
+    from dwenv.provenance import provenance
+
+    return provenance()
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -270,6 +336,16 @@ def _add_override_args(p: argparse.ArgumentParser) -> None:
                         "(repeatable; applied after --config; both win over the named flags)")
     p.add_argument("--config", default=None, metavar="FILE",
                    help="EnvConfig overrides from a TOML or JSON file")
+
+
+def _add_engine_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=int, default=None,
+                   help="Ray workers on this machine (default: all cores; 1: in this "
+                        "process, without Ray)")
+    p.add_argument("--address", default=None,
+                   help="join this Ray cluster (auto or HOST:PORT) instead of starting one")
+    p.add_argument("--fresh", action="store_true",
+                   help="forget the cells an earlier run left in the output folder")
 
 
 def _add_physics_args(p: argparse.ArgumentParser) -> None:
@@ -399,7 +475,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("table1", help="reproduce the paper's Table 1")
     p.add_argument("--planners", nargs="+", default=["flocking", "orca"],
-                   choices=("flocking", "orca"),
+                   choices=("flocking", "orca", "orca_jet", "nav"),
                    help="planners to evaluate (default: %(default)s)")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
@@ -424,9 +500,22 @@ def build_parser() -> argparse.ArgumentParser:
                         "the vehicle's response time (default: %(default)s)")
     _add_criterion_args(p, "latched")
     _add_override_args(p)
+    _add_engine_args(p)
     p.add_argument("--out", default=None,
                    help="output folder (default: results/table1_paper_<config hash>)")
     p.set_defaults(func=cmd_table1)
+
+    p = sub.add_parser("sweep", help="run a sweep spec (TOML) on Ray: configs x policies, "
+                                     "written cell by cell, resumable (docs/SWEEPS.md)")
+    p.add_argument("spec", help="the sweep spec, .toml or .json")
+    _add_engine_args(p)
+    p.add_argument("--out", default=None,
+                   help="output folder (default: results/sweep_<spec>_<hash>); the same "
+                        "folder resumes a killed sweep")
+    p.add_argument("--plot", action="store_true",
+                   help="draw success over (r_alpha, h_alpha) per planner and model")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_sweep)
     return parser
 
 

@@ -8,6 +8,7 @@ dict-out ParallelEnv loop.
 
 from __future__ import annotations
 
+from dataclasses import fields
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -69,7 +70,7 @@ PLANNERS = ("flocking", "orca", "orca_jet", "nav")
 PLANNER_RULES = ("vehicle", "paper")
 
 
-def make_policy(name: str, rule: str = "vehicle") -> Policy:
+def make_policy(name: str, rule: str = "vehicle", params: dict | None = None) -> Policy:
     """A planner by name: ``flocking``, ``orca``, ``orca_jet``, ``nav`` or ``ppo:PATH.zip``.
 
     ``rule`` sets the scripted planners' horizon: ``"vehicle"`` (default) from the
@@ -80,9 +81,17 @@ def make_policy(name: str, rule: str = "vehicle") -> Policy:
 
     A learned model that was trained as a residual on a planner (docs/RL.md) brings that
     planner along: its training arguments beside the ``.zip`` say which.
+
+    ``params`` sets planner parameters by name (a sweep's or the shape tuner's):
+    ``OrcaParams`` fields for ``orca``/``orca_jet`` (``{"tau": 0.8}``), ``FlockingParams``
+    fields for ``flocking`` (laid over the ones derived from the config).
     """
     if rule not in PLANNER_RULES:
         raise ValueError(f"rule = {rule!r}: must be one of {PLANNER_RULES}")
+    params = dict(params or {})
+    if params and name not in ("orca", "orca_jet", "flocking"):
+        raise ValueError(f"policy {name!r} takes no planner parameters (got {sorted(params)}); "
+                         "only orca, orca_jet and flocking do")
     if name.startswith("ppo:"):
         from dwenv.learned import SB3Policy
 
@@ -90,7 +99,7 @@ def make_policy(name: str, rule: str = "vehicle") -> Policy:
     if name == "flocking":
         from dwenv.baselines.flocking import FlockingPolicy
 
-        return FlockingPolicy(rule=rule)
+        return FlockingPolicy(rule=rule, overrides=params)
     if name == "nav":
         from dwenv.baselines.flocking import NavigationPolicy
 
@@ -98,5 +107,10 @@ def make_policy(name: str, rule: str = "vehicle") -> Policy:
     if name in ("orca", "orca_jet"):
         from dwenv.baselines.orca import OrcaParams, OrcaPolicy
 
-        return OrcaPolicy(OrcaParams(jet_column=name == "orca_jet", rule=rule))
+        allowed = {f.name for f in fields(OrcaParams)}
+        bad = sorted(set(params) - allowed)
+        if bad:
+            raise ValueError(f"unknown OrcaParams field(s) {bad}; allowed: {sorted(allowed)}")
+        base = {"jet_column": name == "orca_jet", "rule": rule}
+        return OrcaPolicy(OrcaParams(**{**base, **params}))
     raise ValueError(f"policy = {name!r}: must be one of {PLANNERS + ('ppo:PATH.zip',)}")

@@ -13,12 +13,12 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from dwenv.config import EnvConfig
-from dwenv.evaluation import evaluate
 from dwenv.physics import QuadrotorParams
 from dwenv.physics.params import DYNAMICS, FORCE_MODELS
 from dwenv.physics.vehicles import get_vehicle
-from dwenv.policy import PLANNER_RULES, make_policy
+from dwenv.policy import PLANNER_RULES, PLANNERS
 from dwenv.provenance import provenance, write_json
+from dwenv.sweep.spec import Cell
 from dwenv.validation import check_choice
 
 # Table 1 of the paper: (planner, shape, r_alpha) -> (transition time s, success %)
@@ -91,6 +91,8 @@ class Table1Config:
     ppo: str | None = None
 
     def __post_init__(self) -> None:
+        for planner in self.planners:
+            check_choice("Table1Config", "planners", planner, PLANNERS)
         check_choice("Table1Config", "force_model", self.force_model, FORCE_MODELS)
         get_vehicle(self.vehicle)
         check_choice("Table1Config", "planner_rule", self.planner_rule, PLANNER_RULES)
@@ -105,6 +107,12 @@ class Table1Config:
                    ) -> EnvConfig:
         from dwenv.overrides import build_config
 
+        return build_config({}, self.cell_overrides(shape, r_alpha, h_alpha))
+
+    def cell_overrides(self, shape: str, r_alpha: float, h_alpha: float | None = None) -> dict:
+        """The EnvConfig fields of one configuration, as nested dicts (a sweep cell's)."""
+        from dwenv.overrides import merge
+
         base = dict(
             scenario="paper",
             scenario_params=dict(min_separation=self.min_separation,
@@ -118,30 +126,57 @@ class Table1Config:
                   **({} if self.att_omega is None else {"att_omega": self.att_omega})})
         shape_fields = dict(shape=shape, r_alpha=r_alpha,
                             h_alpha=self.h_alpha if h_alpha is None else h_alpha)
-        return build_config(base, {**self.overrides, **shape_fields})
+        return merge(base, {**self.overrides, **shape_fields})
+
+    def cells(self) -> list[tuple[dict, Cell]]:
+        """``(row label, sweep cell)`` for every row of the table, in its order."""
+        out = []
+        for planner in self.planners:
+            for shape, r in SHAPES:
+                out.append(({"planner": planner, "shape": shape, "r_alpha": r,
+                             "h_alpha": self.h_alpha},
+                            Cell(planner, self.planner_rule, self.cell_overrides(shape, r), {},
+                                 self.episodes, self.seed)))
+        if self.ppo is not None:
+            shape = ppo_shape(self.ppo)
+            out.append(({"planner": "ppo", **shape},
+                        Cell(f"ppo:{self.ppo}", self.planner_rule,
+                             self.cell_overrides(**shape), {}, self.episodes, self.seed)))
+        return out
 
 
-def run(cfg: Table1Config, progress: bool = True) -> list[dict]:
-    """One row per (planner, shape, r_alpha): aggregates beside the paper's values."""
+def run(cfg: Table1Config, progress: bool = True, workers: int | None = 1,
+        out: str | Path | None = None, address: str | None = None) -> list[dict]:
+    """One row per (planner, shape, r_alpha): aggregates beside the paper's values.
+
+    The rows are cells of the sweep engine (:mod:`dwenv.sweep.engine`): ``workers`` Ray
+    workers (``None``: all cores; 1: in this process, no Ray needed), or the cluster at
+    ``address``. With ``out`` the engine's journal is kept there, so a killed run
+    resumes; without it, a temporary folder is used and removed.
+    """
+    import tempfile
+
+    from dwenv.sweep.engine import run_cells
+
+    labelled = cfg.cells()
+    cells = [c for _, c in labelled]
+    chunk = max(1, min(50, cfg.episodes))
+    if out is None:
+        with tempfile.TemporaryDirectory(prefix="dwenv_table1_") as tmp:
+            records = run_cells(cells, tmp, chunk=chunk, workers=workers, address=address,
+                                progress=progress)
+    else:
+        records = run_cells(cells, out, chunk=chunk, workers=workers, address=address,
+                            progress=progress)
     rows = []
-    for planner in cfg.planners:
-        for shape, r in SHAPES:
-            res = evaluate(make_policy(planner, rule=cfg.planner_rule), cfg.env_config(shape, r),
-                           cfg.episodes,
-                           cfg.seed, progress=progress, desc=f"{planner} {shape} {r}")
-            tt, sr = PAPER[(planner, shape, r)]
-            rows.append({"planner": planner, "shape": shape, "r_alpha": r,
-                         "h_alpha_half": cfg.h_alpha / 2 if shape == "cylinder" else None,
-                         **res.aggregates, "paper_transition_time": tt,
-                         "paper_success_rate": sr / 100})
-    if cfg.ppo is not None:
-        shape = ppo_shape(cfg.ppo)
-        res = evaluate(make_policy(f"ppo:{cfg.ppo}"), cfg.env_config(**shape), cfg.episodes,
-                       cfg.seed, progress=progress, desc=f"ppo {Path(cfg.ppo).name}")
-        rows.append({"planner": "ppo", "shape": shape["shape"], "r_alpha": shape["r_alpha"],
-                     "h_alpha_half": shape["h_alpha"] / 2 if shape["shape"] == "cylinder"
-                     else None, **res.aggregates, "paper_transition_time": None,
-                     "paper_success_rate": None})
+    for (label, _), rec in zip(labelled, records, strict=True):
+        tt, sr = PAPER.get((label["planner"], label["shape"], label["r_alpha"]), (None, None))
+        rows.append({"planner": label["planner"], "shape": label["shape"],
+                     "r_alpha": label["r_alpha"],
+                     "h_alpha_half": label["h_alpha"] / 2 if label["shape"] == "cylinder"
+                     else None, **rec["aggregates"], "paper_transition_time": tt,
+                     "paper_success_rate": None if sr is None else sr / 100,
+                     "wall_s": rec["wall_s"]})
     return rows
 
 
@@ -219,8 +254,8 @@ def save(rows: list[dict], cfg: Table1Config, out_dir: Path, plot: bool = True) 
         w = csv.writer(fh)
         w.writerow(keys)
         for r in rows:
-            w.writerow([" ".join(f"{v:.4f}" for v in r[k]) if isinstance(r[k], list) else r[k]
-                        for k in keys])
+            w.writerow([" ".join("nan" if v is None else f"{v:.4f}" for v in r[k])
+                        if isinstance(r[k], list) else r[k] for k in keys])
     paths.append(p)
     p = out_dir / "table1.json"
     write_json(p, {**provenance(cfg.env_config("sphere", 0.45)), "table1_config": asdict(cfg),

@@ -1,0 +1,163 @@
+"""Run a sweep's cells as Ray tasks, one task per chunk of episodes, writing as they finish.
+
+Ray is the engine: by default a local instance on all cores (no dashboard);
+``address="auto"`` or ``"HOST:PORT"`` joins a running cluster, and nothing else
+changes (every node needs dwenv installed). dwenv schedules nothing itself: every
+chunk is submitted at once and Ray hands them to its workers. With ``workers=1`` and no
+address the chunks run in this process, one after another, and Ray is not needed (so
+``dwenv table1`` works without the sweep extra).
+
+A chunk's episodes are those of the whole cell (episode k is seeded ``seed + k`` and
+does not depend on which others fly beside it), so chunking changes nothing in the
+results, only how the work is spread.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from dwenv.sweep.spec import Cell, SweepSpec, load_spec
+from dwenv.sweep.store import SweepStore
+
+
+def run_chunk(cell: Cell, first: int, n: int) -> dict:
+    """Fly episodes ``first .. first + n - 1`` of ``cell``; their per-episode statistics."""
+    from dwenv.evaluation import evaluate
+    from dwenv.policy import make_policy
+
+    start = time.perf_counter()
+    policy = make_policy(cell.policy, rule=cell.planner_rule, params=cell.planner)
+    res = evaluate(policy, cell.config(), n, cell.seed + first, progress=False)
+    records = []
+    for r in res.records:  # renumber: episode k of the cell, seed seed + k
+        records.append({**r, "episode": first + r["episode"], "base_seed": cell.seed})
+    return {"cell": cell.key, "first": first, "n": n, "records": records,
+            "wall_s": time.perf_counter() - start, "pid": os.getpid()}
+
+
+def cell_record(cell: Cell, chunks: Sequence[dict]) -> dict:
+    """The record of a finished cell, from its chunks, as strict-JSON data (what
+    ``cells.jsonl`` holds and a resumed sweep reads back)."""
+    import json
+
+    from dwenv.evaluation import aggregate
+    from dwenv.provenance import dumps, provenance
+
+    records = [r for c in sorted(chunks, key=lambda c: c["first"]) for r in c["records"]]
+    record = {"cell": cell.key, **cell.label(), **provenance(cell.config()),
+              "episodes": cell.episodes, "seed": cell.seed, "planner": cell.planner,
+              "aggregates": aggregate(records), "records": records,
+              "wall_s": sum(c["wall_s"] for c in chunks)}
+    return json.loads(dumps(record, indent=None))
+
+
+def _ray(address: str | None, workers: int | None):
+    try:
+        import ray
+    except ModuleNotFoundError:
+        raise ModuleNotFoundError("sweeps on more than one worker need the 'sweep' extra "
+                                  "(ray is missing): pip install 'dwenv[sweep]'") from None
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, configure_logging=False, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False,
+                     configure_logging=False, log_to_driver=False)
+    return ray
+
+
+def run_sweep(spec: SweepSpec | str | Path | dict, out: str | Path, *,
+              workers: int | None = None, address: str | None = None, progress: bool = True,
+              on_cell: Callable[[dict], None] | None = None) -> list[dict]:
+    """Run every cell of ``spec`` not yet in ``out``; return every cell's record.
+
+    ``spec`` is a :class:`SweepSpec`, a spec file or a dict; the rest is as
+    :func:`run_cells`.
+    """
+    if not isinstance(spec, SweepSpec):
+        spec = load_spec(spec)
+    return run_cells(spec.expand(), out, chunk=spec.chunk, workers=workers, address=address,
+                     progress=progress, on_cell=on_cell)
+
+
+def run_cells(cells: Sequence[Cell], out: str | Path, *, chunk: int = 50,
+              workers: int | None = None, address: str | None = None, progress: bool = True,
+              on_cell: Callable[[dict], None] | None = None) -> list[dict]:
+    """Run every cell not yet in ``out``; return every cell's record, in ``cells``' order.
+
+    Args:
+        cells: The cells (:meth:`SweepSpec.expand`, or built directly as Table 1 does).
+        out: The output folder (``cells.jsonl``, ``chunks.jsonl``); a folder that holds
+            an earlier run of the same cells resumes it.
+        chunk: Episodes per task.
+        workers: Ray workers on this machine (default: all cores); 1 without ``address``
+            runs in this process, without Ray.
+        address: A Ray cluster to join instead of starting one (``"auto"``,
+            ``"HOST:PORT"``).
+        progress: tqdm bars over cells and episodes.
+        on_cell: Called with each cell's record as it is written.
+
+    Returns:
+        The records of all the cells, in their order.
+    """
+    from tqdm import tqdm
+
+    if workers is not None and not (isinstance(workers, int) and workers >= 1):
+        raise ValueError(f"workers = {workers!r}: must be an integer >= 1")
+    store = SweepStore(out)
+    done = store.finished_cells()
+    chunks_done = store.finished_chunks()
+    todo = [c for c in cells if c.key not in done]
+    jobs = [(c, first, min(chunk, c.episodes - first)) for c in todo
+            for first in range(0, c.episodes, chunk)
+            if (c.key, first) not in chunks_done]
+    have: dict[str, list[dict]] = {c.key: [chunks_done[(c.key, f)]
+                                           for f in range(0, c.episodes, chunk)
+                                           if (c.key, f) in chunks_done] for c in todo}
+    by_key = {c.key: c for c in cells}
+    bar_cells = tqdm(total=len(cells), initial=len(cells) - len(todo), desc="cells",
+                     unit="cell", disable=not progress, position=0)
+    total_ep = sum(c.episodes for c in cells)
+    bar_ep = tqdm(total=total_ep, desc="episodes", unit="ep", disable=not progress, position=1,
+                  initial=total_ep - sum(c.episodes for c in todo)
+                  + sum(ch["n"] for v in have.values() for ch in v))
+
+    def finish(chunk: dict) -> None:
+        store.add_chunk(chunk)
+        bar_ep.update(chunk["n"])
+        key = chunk["cell"]
+        have[key].append(chunk)
+        cell = by_key[key]
+        if sum(c["n"] for c in have[key]) == cell.episodes:
+            record = cell_record(cell, have[key])
+            store.add_cell(record)
+            done[key] = record
+            bar_cells.update(1)
+            if on_cell is not None:
+                on_cell(record)
+
+    # cells whose every chunk finished before a kill, but whose record was not written
+    for c in todo:
+        if c.key not in done and sum(ch["n"] for ch in have[c.key]) == c.episodes:
+            record = cell_record(c, have[c.key])
+            store.add_cell(record)
+            done[c.key] = record
+            bar_cells.update(1)
+    jobs = [j for j in jobs if j[0].key not in done]
+    if jobs:
+        if workers == 1 and address is None:
+            for cell, first, n in jobs:
+                finish(run_chunk(cell, first, n))
+        else:
+            ray = _ray(address, workers)
+            remote = ray.remote(num_cpus=1)(run_chunk)
+            pending = [remote.remote(*job) for job in jobs]
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                finish(ray.get(ready[0]))
+    bar_ep.close()
+    bar_cells.close()
+    return [done[c.key] for c in cells]

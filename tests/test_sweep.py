@@ -1,0 +1,158 @@
+"""dwenv sweep: specs into cells, Ray and in-process runs agree, a killed sweep resumes."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from dwenv.sweep import load_spec, run_sweep
+from dwenv.sweep.store import read_lines
+
+SPEC = {"episodes": 4, "chunk": 2, "policies": ["orca", "flocking"],
+        "base": {"scenario": "random", "scenario_params": {"n": 4}, "max_time": 1.5},
+        "grid": {"shape": ["sphere", "cylinder"], "r_alpha": [0.45, 0.6],
+                 "h_alpha": [0.6, 1.2]}}
+
+
+def _strip(records):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in records]
+
+
+def test_spec_expands_to_deduplicated_cells_and_refuses_bad_keys(tmp_path):
+    cells = load_spec(SPEC).expand()
+    # 2 policies x (2 sphere r_alpha + 2 x 2 cylinder): a sphere ignores h_alpha
+    assert len(cells) == 12 and len({c.key for c in cells}) == 12
+    sphere = [c for c in cells if c.overrides["shape"] == "sphere"]
+    assert len(sphere) == 4 and all("h_alpha" not in c.overrides for c in sphere)
+    toml = tmp_path / "s.toml"
+    toml.write_text('episodes = 3\npolicies = ["orca"]\n[grid]\n'
+                    '"downwash_params.force_model" = ["jet", "bounded"]\n'
+                    '"planner.tau" = [0.5, 1.0]\n')
+    cells = load_spec(toml).expand()
+    assert [(c.overrides["downwash_params"]["force_model"], c.planner["tau"]) for c in cells] == [
+        ("jet", 0.5), ("jet", 1.0), ("bounded", 0.5), ("bounded", 1.0)]
+    assert cells[0].config().downwash_params.force_model == "jet"
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['episode'\]; allowed"):
+        load_spec({"episode": 3})
+    with pytest.raises(ValueError, match=r"unknown EnvConfig field\(s\) \['n_uavs'\]"):
+        load_spec({"grid": {"n_uavs": [4]}}).expand()
+    with pytest.raises(ValueError, match=r"grid key 'r_alpha' = 0.3: must be a non-empty list"):
+        load_spec({"grid": {"r_alpha": 0.3}})
+
+
+def test_cells_are_written_whole_with_config_version_and_episode_seeds(tmp_path):
+    spec = {**SPEC, "policies": ["orca"], "grid": {"r_alpha": [0.45]}}
+    (rec,) = run_sweep(spec, tmp_path, workers=1, progress=False)
+    (line,) = read_lines(tmp_path / "cells.jsonl")
+    assert _strip([line]) == _strip([rec])
+    assert line["dwenv_version"] and line["config"]["scenario"] == "random"
+    assert [r["seed"] for r in line["records"]] == [0, 1, 2, 3]
+    assert line["aggregates"]["episodes"] == 4
+    text = (tmp_path / "cells.jsonl").read_text()
+    json.loads(text.splitlines()[0], parse_constant=lambda c: pytest.fail(f"{c} in JSON"))
+    # the same cell flown by the evaluator directly gives the same episodes
+    from dwenv.baselines.orca import OrcaPolicy
+    from dwenv.evaluation import evaluate
+
+    ref = evaluate(OrcaPolicy(), load_spec(spec).expand()[0].config(), 4, 0, progress=False)
+    assert [r["success"] for r in ref.records] == [r["success"] for r in line["records"]]
+    assert [r["time"] for r in ref.records] == [r["time"] for r in line["records"]]
+
+
+def test_ray_workers_give_the_in_process_records():
+    pytest.importorskip("ray")
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
+        serial = run_sweep(SPEC, a, workers=1, progress=False)
+        ray_run = run_sweep(SPEC, b, workers=2, progress=False)
+    assert _strip(serial) == _strip(ray_run)
+
+
+def test_a_killed_sweep_resumes_and_equals_an_unbroken_one(tmp_path):
+    """Kill the sweep (Ray and all) mid-run, run it again: every cell as an unbroken run's."""
+    pytest.importorskip("ray")
+    spec = tmp_path / "spec.json"
+    spec.write_text(json.dumps(SPEC))
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "dwenv.cli", "sweep", str(spec), "--out", str(out),
+           "--workers", "2", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.time() + 240
+    while time.time() < deadline and len(read_lines(out / "cells.jsonl")) < 3:
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = read_lines(out / "cells.jsonl")
+    assert 3 <= len(before) < 12, "the kill should land mid-sweep"
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    after = read_lines(out / "cells.jsonl")
+    assert len(after) == 12 and _strip(after[:len(before)]) == _strip(before)  # kept, not redone
+    unbroken = run_sweep(SPEC, tmp_path / "unbroken", workers=1, progress=False)
+    by_key = {r["cell"]: r for r in after}
+    assert _strip([by_key[r["cell"]] for r in unbroken]) == _strip(unbroken)
+
+
+def test_sweep_plot_and_summary(tmp_path, capsys):
+    from dwenv.cli import main
+
+    spec = tmp_path / "spec.json"
+    spec.write_text(json.dumps({**SPEC, "policies": ["orca"], "episodes": 2}))
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "1",
+                 "--plot", "--no-progress"]) == 0
+    assert "6 cells" in capsys.readouterr().out
+    rows = (tmp_path / "o" / "summary.csv").read_text().splitlines()
+    assert len(rows) == 7 and "success_lo" in rows[0]
+    assert (tmp_path / "o" / "sweep.png").stat().st_size > 10_000
+    # run again: nothing is left to do, the same cells come back
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "1",
+                 "--no-progress"]) == 0
+    assert len(read_lines(tmp_path / "o" / "cells.jsonl")) == 6
+
+
+def test_more_workers_without_ray_names_the_extra(monkeypatch, tmp_path):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_ray(name, *args, **kwargs):
+        if name == "ray" or name.startswith("ray."):
+            raise ModuleNotFoundError(f"No module named {name!r}")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    with pytest.raises(ModuleNotFoundError, match=r"the 'sweep' extra .*pip install 'dwenv\[sweep\]'"):
+        run_sweep({**SPEC, "grid": {"r_alpha": [0.45]}}, tmp_path, workers=2, progress=False)
+
+
+def test_spec_files_in_the_repo_parse():
+    root = Path(__file__).resolve().parents[1]
+    for path in sorted((root / "sweeps").glob("*.toml")):
+        assert load_spec(path).expand(), path
+
+
+def test_table1_runs_without_ray_and_takes_orca_jet(monkeypatch, tmp_path, capsys):
+    import importlib.util
+
+    from dwenv.cli import main
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "ray" else real(name, *a))
+    assert main(["table1", "--episodes", "1", "--planners", "orca_jet", "--set", "max_time=1",
+                 "--out", str(tmp_path)]) == 0
+    cap = capsys.readouterr()
+    assert "ray is not installed: running in this process" in cap.err
+    assert "on 1 worker(s)" in cap.out and "orca_jet" in cap.out
+    rows = json.loads((tmp_path / "table1.json").read_text())["rows"]
+    assert [r["planner"] for r in rows] == ["orca_jet"] * 4
+    assert rows[0]["paper_success_rate"] is None  # the paper has no orca_jet
