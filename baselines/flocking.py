@@ -83,6 +83,9 @@ class NavigationPolicy:
     def reset(self, config, state) -> None:
         pass
 
+    def compact(self, keep) -> None:
+        """No memory per episode: nothing to drop (see :class:`dwenv.policy.Policy`)."""
+
     def act(self, config, state) -> np.ndarray:
         from dwenv.policy import acceleration_to_action
 
@@ -218,6 +221,9 @@ class FlockingPolicy:
 
     def reset(self, config, state) -> None:
         pass
+
+    def compact(self, keep) -> None:
+        """No memory per episode: nothing to drop (see :class:`dwenv.policy.Policy`)."""
 
     def act(self, config, state) -> np.ndarray:
         from dwenv.policy import acceleration_to_action

@@ -165,6 +165,13 @@ class OrcaPolicy:
     def reset(self, config, state) -> None:
         self._planned = state.uav.vel.copy()
 
+    def compact(self, keep) -> None:
+        """Keep the planned velocities of the episodes that go on (:class:`dwenv.policy.Policy`)."""
+        if self._planned is not None:
+            self._planned = self._planned[keep]
+        if self.last_feasible is not None:
+            self.last_feasible = self.last_feasible[keep]
+
     def tau(self, config) -> float:
         if self.params.tau is not None:
             return self.params.tau

@@ -19,6 +19,7 @@ import numpy as np
 
 from dwenv.config import EnvConfig
 from dwenv.core import engine
+from dwenv.core.state import take_episodes
 from dwenv.provenance import provenance, write_json
 
 
@@ -166,19 +167,32 @@ def evaluate(policy, config: EnvConfig, episodes: int = 100, seed: int = 0,
             raise ValueError(f"{name} = {value!r}: must be an integer >= {lo}")
     records: list[dict] = []
     bar = tqdm(total=episodes, desc=desc, disable=not progress, leave=False)
+    compacts = hasattr(policy, "compact")
     for first in range(0, episodes, batch_size):
-        ks = range(first, min(episodes, first + batch_size))
-        state = engine.reset(config, [np.random.default_rng(seed + k) for k in ks])
+        ks = np.arange(first, min(episodes, first + batch_size))
+        state = engine.reset(config, [np.random.default_rng(seed + int(k)) for k in ks])
         policy.reset(config, state)
-        done_before = 0
-        while not state.done.all():
+        summaries: dict[int, dict] = {}
+        while True:
+            n_done = int(state.done.sum())
+            if n_done == len(ks) or (compacts and n_done):
+                for b in np.flatnonzero(state.done):
+                    summaries[int(ks[b])] = engine.episode_summary(config, state, int(b))
+                bar.update(len(records) + len(summaries) - bar.n)
+                if n_done == len(ks):
+                    break
+                # Finished episodes leave the batch (each episode's floats do not depend
+                # on which others fly beside it, so nothing changes but the cost).
+                keep = np.flatnonzero(~state.done)
+                ks = ks[keep]
+                state = take_episodes(state, keep)
+                policy.compact(keep)
+            else:
+                bar.update(len(records) + len(summaries) + n_done - bar.n)
             action = policy.act(config, state)
             state, _, _ = engine.step(config, state, action, reward_fn=no_reward)
-            n_done = int(state.done.sum())
-            bar.update(n_done - done_before)
-            done_before = n_done
-        for b, k in enumerate(ks):
+        for k in sorted(summaries):
             records.append({"episode": k, "seed": seed + k, "base_seed": seed,
-                            **engine.episode_summary(config, state, b)})
+                            **summaries[k]})
     bar.close()
     return EvalResult(records=records, aggregates=aggregate(records), config=config)

@@ -27,6 +27,12 @@ class Policy(Protocol):
     def act(self, config: EnvConfig, state: EnvState) -> np.ndarray:
         """``(B, N, 3)`` actions in [-1, 1] for every UAV of every episode."""
 
+    # Optional: ``compact(keep)``, where ``keep`` indexes the episodes that go on. The
+    # evaluator then drops finished episodes from the batch instead of flying them to the
+    # end of the longest one; a policy with memory per episode indexes it by ``keep``. A
+    # policy without ``compact`` keeps its whole batch (learned ones do: a network's
+    # floats may depend on how many rows it is given).
+
 
 def acceleration_to_action(config: EnvConfig, acc: np.ndarray) -> np.ndarray:
     """Normalised action that makes the env command the acceleration ``acc`` (m/s^2).

@@ -52,3 +52,18 @@ class EnvState:
     @property
     def n_uavs(self) -> int:
         return self.goal.shape[1]
+
+
+def take_episodes(obj, idx):
+    """The episodes ``idx`` of a batched state (any of these dataclasses): every array's
+    leading batch dimension indexed by ``idx``, nested states likewise."""
+    import dataclasses
+
+    changes = {}
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            changes[f.name] = take_episodes(value, idx)
+        elif isinstance(value, np.ndarray):
+            changes[f.name] = value[idx]
+    return dataclasses.replace(obj, **changes)
