@@ -236,7 +236,8 @@ def cmd_table1(args: argparse.Namespace) -> int:
         jet_clearance=args.jet_clearance, travel_depth=args.travel_depth,
         downwash=not args.no_downwash, ppo=args.ppo, att_omega=args.att_omega,
         force_model=args.force_model or "jet", vehicle=args.vehicle, dynamics=args.dynamics,
-        planner_rule=args.planner_rule, overrides=_overrides(args))
+        planner_rule=args.planner_rule, overrides=_overrides(args),
+        tuned=tuple(args.tuned or ()))
     out = _out_dir(args, "table1", "paper", cfg)
     workers = _workers(args)
     if args.fresh:
@@ -300,6 +301,53 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.plot:
         print(f"wrote {plot_sweep(records, out / 'sweep.png')}")
     return 0
+
+
+def cmd_tune_shape(args: argparse.Namespace) -> int:
+    from dwenv.overrides import load_config_file
+    from dwenv.provenance import config_hash
+    from dwenv.sweep.tune import TuneConfig, run_study
+
+    space = {}
+    if args.space:
+        space = load_config_file(args.space)
+        space = space.get("space", space)
+    cfg = TuneConfig(policy=args.policy, shape=args.shape, space=space, trials=args.trials,
+                     episodes=args.episodes, seed=args.seed,
+                     heldout_episodes=args.heldout_episodes, heldout_seed=args.heldout_seed,
+                     planner_rule=args.planner_rule, base=_overrides(args),
+                     sampler_seed=args.sampler_seed)
+    cfg.cell({k: lo[0] if isinstance(lo, list) else lo
+              for k, lo in cfg.search_space().items()}).config()  # refuse bad keys now
+    out = Path(args.out) if args.out else Path("results") / (
+        f"tune_{args.policy}_{args.shape}_{config_hash(cfg)}")
+    print(f"tune-shape {args.policy} {args.shape}: {args.trials} trials x {args.episodes} "
+          f"paired episodes into {out} (the study resumes from {out / 'study.db'})")
+    start = time.perf_counter()
+    s = run_study(cfg, out, workers=_workers(args), address=args.address,
+                  progress=not args.no_progress)
+    wall = time.perf_counter() - start
+    b = s["best"]
+    lo, hi = b["heldout"]["success_ci95"]
+    print(f"best (trial {b['trial']}): {b['params']}; search {100 * b['search_success_rate']:.1f}%"
+          f" on {b['search_episodes']} episodes; held-out {100 * b['heldout']['success_rate']:.1f}%"
+          f" [{100 * lo:.1f}, {100 * hi:.1f}] on {b['heldout_episodes']} episodes (seed "
+          f"{b['heldout_seed']}), transition {_seconds(b['heldout']['transition_time_mean'])}")
+    for row in s["paper_shapes"]:
+        pc = row["paired"]
+        a = row["aggregates"]
+        lo, hi = pc["difference_ci95"]
+        h = f" h {row['h_alpha']:g}" if row["h_alpha"] is not None else ""
+        print(f"  vs paper {row['shape']} {row['r_alpha']:g}{h}: {100 * a['success_rate']:.1f}%,"
+              f" paired difference {100 * pc['difference']:+.1f} [{100 * lo:+.1f}, "
+              f"{100 * hi:+.1f}] points, McNemar p = {pc['p_value']:.2g}")
+    print(f"wall time {wall:.1f} s; wrote {out / 'tuned.json'}, {out / 'trials.csv'}, "
+          f"{out / 'trials.png'}")
+    return 0
+
+
+def _seconds(x) -> str:
+    return "-" if x is None or x != x else f"{x:.2f} s"
 
 
 def _provenance_only() -> dict:
@@ -491,6 +539,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "the box's faces (default: %(default)s)")
     p.add_argument("--ppo", default=None, metavar="PATH.zip",
                    help="also evaluate this learned PPO model as a row")
+    p.add_argument("--tuned", nargs="+", default=None, metavar="tuned.json",
+                   help="also evaluate the best shape of these dwenv tune-shape studies, "
+                        "one row each, on the table's episodes and physics")
     p.add_argument("--att-omega", type=float, default=None,
                    help="attitude natural frequency, rad/s (default: the vehicle's)")
     p.add_argument("--dynamics", choices=("quadrotor", "point"), default="quadrotor",
@@ -516,6 +567,29 @@ def build_parser() -> argparse.ArgumentParser:
                    help="draw success over (r_alpha, h_alpha) per planner and model")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("tune-shape", help="search the interaction shape (and planner "
+                                          "parameters) with Optuna on Ray (docs/SWEEPS.md)")
+    p.add_argument("--policy", default="orca", help="orca, orca_jet or flocking")
+    p.add_argument("--shape", choices=("sphere", "cylinder"), default="cylinder")
+    p.add_argument("--space", default=None, metavar="FILE",
+                   help="TOML/JSON [space] table: parameter = [low, high] or a list of "
+                        "choices (r_alpha, h_alpha, planner.<field>, EnvConfig fields); "
+                        "default r_alpha [0.3, 0.9], h_alpha [0.3, 3.0]")
+    p.add_argument("--trials", type=int, default=40)
+    p.add_argument("--episodes", type=int, default=50, help="paired episodes per trial")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--heldout-episodes", type=int, default=200)
+    p.add_argument("--heldout-seed", type=int, default=300_000)
+    p.add_argument("--planner-rule", choices=("paper", "vehicle"), default="paper")
+    p.add_argument("--sampler-seed", type=int, default=0)
+    _add_override_args(p)
+    _add_engine_args(p)
+    p.add_argument("--out", default=None,
+                   help="output folder (default: results/tune_<policy>_<shape>_<hash>); the "
+                        "same folder resumes the study")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_tune_shape)
     return parser
 
 

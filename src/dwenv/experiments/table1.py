@@ -68,6 +68,9 @@ class Table1Config:
             ``None``. Its observation carries no shape, so it is one row, evaluated with
             the shape it was trained with (``<model>.json`` beside it, else sphere 0.45),
             which only matters for the interaction-shape statistics.
+        tuned: ``tuned.json`` files of ``dwenv tune-shape`` studies: each adds a row, its
+            best shape (and planner parameters) flown on the table's episodes with the
+            table's physics and horizons (whatever model the study searched under).
     """
 
     planners: tuple[str, ...] = ("flocking", "orca")
@@ -89,6 +92,7 @@ class Table1Config:
     planner_rule: str = "paper"
     overrides: dict = field(default_factory=dict)
     ppo: str | None = None
+    tuned: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for planner in self.planners:
@@ -137,6 +141,9 @@ class Table1Config:
                              "h_alpha": self.h_alpha},
                             Cell(planner, self.planner_rule, self.cell_overrides(shape, r), {},
                                  self.episodes, self.seed)))
+        for path in self.tuned:
+            label, cell = tuned_cell(self, path)
+            out.append((label, cell))
         if self.ppo is not None:
             shape = ppo_shape(self.ppo)
             out.append(({"planner": "ppo", **shape},
@@ -180,6 +187,28 @@ def run(cfg: Table1Config, progress: bool = True, workers: int | None = 1,
     return rows
 
 
+def tuned_cell(cfg: Table1Config, path: str) -> tuple[dict, Cell]:
+    """The row of a tune-shape study's best shape: its label and its cell."""
+    import json
+
+    from dwenv.overrides import merge
+    from dwenv.sweep.spec import _nest
+
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"tuned = {str(p)!r}: no such file (a tuned.json of dwenv tune-shape)")
+    s = json.loads(p.read_text())
+    params = dict(s["best"]["params"])
+    planner = {k[len("planner."):]: v for k, v in params.items() if k.startswith("planner.")}
+    env = {k: v for k, v in params.items() if not k.startswith("planner.")}
+    r = env.pop("r_alpha", 0.45)
+    h = env.pop("h_alpha", cfg.h_alpha)
+    over = merge(cfg.cell_overrides(s["shape"], r, h), _nest(env))
+    label = {"planner": f"{s['policy']} (tuned, {s['force_model']})", "shape": s["shape"],
+             "r_alpha": r, "h_alpha": h}
+    return label, Cell(s["policy"], cfg.planner_rule, over, planner, cfg.episodes, cfg.seed)
+
+
 def ppo_shape(model_path: str) -> dict:
     """The shape a model was trained with, from its training arguments (or sphere 0.45)."""
     from dwenv.learned import training_args
@@ -213,6 +242,7 @@ def _pct(x):
 
 def format_table(rows: list[dict], cfg: Table1Config) -> str:
     env = cfg.env_config("sphere", 0.45)  # what every configuration flies, but its shape
+    w = max([9] + [len(r["planner"]) + 1 for r in rows])
     sc = env.scenario_obj
     q = env.quad
     lines = [
@@ -225,14 +255,14 @@ def format_table(rows: list[dict], cfg: Table1Config) -> str:
         f"dynamics {q.dynamics}" + ("" if q.dynamics == "point" else
                                     f", attitude omega {q.att_omega} rad/s")
         + f"; planner horizons: {cfg.planner_rule}",
-        f"{'planner':<9}{'shape':<9}{'r_a':>5}{'h_a/2':>6}  {'success % [95% CI]':<22}"
+        f"{'planner':<{w}}{'shape':<9}{'r_a':>5}{'h_a/2':>6}  {'success % [95% CI]':<22}"
         f"{'paper':>6}  {'transition s [95% CI]':<24}{'paper':>6}{'coll %':>8}{'stuck %':>8}",
     ]
     for r in rows:
         lo, hi = r["success_ci95"]
         tlo, thi = r["transition_time_ci95"]
         lines.append(
-            f"{r['planner']:<9}{r['shape']:<9}{r['r_alpha']:>5.2f}{_f(r['h_alpha_half']):>6}  "
+            f"{r['planner']:<{w}}{r['shape']:<9}{r['r_alpha']:>5.2f}{_f(r['h_alpha_half']):>6}  "
             f"{100 * r['success_rate']:5.1f} [{100 * lo:4.1f}, {100 * hi:4.1f}]{'':<5}"
             f"{_f(_pct(r['paper_success_rate']), '.0f'):>6}  "
             f"{_f(r['transition_time_mean']):>5} [{_f(tlo)}, {_f(thi)}]{'':<9}"
