@@ -67,6 +67,8 @@ def plot_sweep(records: list[dict], path: Path) -> Path:
     for r in rows:
         key = tuple(sorted((k, str(v)) for k, v in r.items() if k not in fixed))
         panels.setdefault(key, []).append(r)
+    # what every panel shares goes to the figure's title, what tells them apart to theirs
+    common = set.intersection(*(set(k) for k in panels)) if panels else set()
     n = len(panels)
     ncol = min(n, 2)
     nrow = math.ceil(n / ncol)
@@ -91,13 +93,16 @@ def plot_sweep(records: list[dict], path: Path) -> Path:
         ax.set_xticks(range(len(rs)), [f"{r:g}" for r in rs])
         ax.set_yticks(range(len(ylabels)), ylabels)
         ax.set_xlabel("r_alpha (m)")
-        ax.set_title(", ".join(f"{k} {v}" for k, v in key), fontsize=8)
+        ax.set_title(", ".join(f"{k} {v}" for k, v in key if (k, v) not in common) or "all",
+                     fontsize=9)
         fig.colorbar(im, ax=ax, label="success % [95% CI]")
     for ax in list(axes.flat)[n:]:
         ax.axis("off")
     episodes = sorted({c["episodes"] for c in rows})
+    shared = "; ".join(f"{k} {v}" for k, v in sorted(common))
     fig.suptitle(f"Sweep: success over the interaction shape ({'/'.join(map(str, episodes))} "
-                 "episodes a tile; 95% Wilson intervals)", fontsize=10)
+                 "episodes a tile; 95% Wilson intervals)" + (f"\n{shared}" if shared else ""),
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
