@@ -315,3 +315,50 @@ def test_jet_hits_matches_where_force_acts():
             pushed = np.linalg.norm(lin, axis=-1) > 0
             np.testing.assert_array_equal(pushed, hits[:, i, :])
         assert hits.any()
+
+
+@pytest.mark.parametrize("model", ["jet", "bounded", "paper", "gpd"])
+@pytest.mark.parametrize("stack_rule", ["shadow", "add"])
+def test_grid_search_equals_all_pairs_bit_for_bit(model, stack_rule):
+    """The column grid only skips pairs the exact tests reject and visits the rest in
+    index order, so forces and torques equal the all-pairs kernel's to the bit: tilted
+    jets, stacked columns (equal depths), a mixed fleet and sparse outliers included."""
+    from dwenv.physics.downwash import downwash_effect
+    from dwenv.physics.rotation import rotation_matrix
+
+    rng = np.random.default_rng(11)
+    base = {"bounded": DownwashParams.bounded(), "paper": DownwashParams.paper()}.get(
+        model, DownwashParams(force_model=model))
+    params = replace(base, stack_rule=stack_rule) if model == "jet" else base
+    for n, tilt in ((80, 0.0), (200, 0.5), (400, 1.2)):
+        side = 2.0 * (n / 20) ** (1 / 3)
+        pos = rng.uniform([0, 0, 0.5], [side, side, 0.5 + side / 2], size=(3, n, 3))
+        pos[:, :10, :2] = pos[:, :1, :2]  # a stack: 10 UAVs in one column
+        pos[:, 10:15, 2] = pos[:, 10:11, 2]  # 5 at one height (ties in depth)
+        pos[:, -1] = [50.0, -40.0, 30.0]  # one far away (a sparse, wide grid)
+        rot = rotation_matrix(rng.uniform(-tilt, tilt, size=(3, n, 2)))
+        thrust = rng.uniform(0.0, 20.0, size=(3, n))
+        thrust[:, 5] = 0.0
+        vehicles = ["crazyflie" if k % 3 else "crazyflie_large" for k in range(n)]
+        for veh in (None, vehicles):
+            a = downwash_effect(pos, rot, thrust, params, vehicles=veh, search="all_pairs")
+            g = downwash_effect(pos, rot, thrust, params, vehicles=veh, search="grid")
+            assert np.array_equal(a[0], g[0]) and np.array_equal(a[1], g[1]), (n, tilt, veh)
+            assert np.count_nonzero(a[0]) > 0
+    with pytest.raises(ValueError, match="search = 'kd': must be one of"):
+        downwash_effect(pos, rot, thrust, params, search="kd")
+
+
+def test_jet_hits_grid_equals_all_pairs():
+    from dwenv.physics.downwash import jet_hits
+    from dwenv.physics.rotation import rotation_matrix
+
+    rng = np.random.default_rng(5)
+    for n, tilt in ((100, 0.0), (300, 0.6)):
+        pos = rng.uniform([0, 0, 0.5], [4, 4, 2.5], size=(2, n, 3))
+        pos[:, :8, :2] = pos[:, :1, :2]
+        rot = rotation_matrix(rng.uniform(-tilt, tilt, size=(2, n, 2)))
+        for params in (DownwashParams(), replace(DownwashParams(), tilt=False)):
+            a = jet_hits(pos, rot, params, search="all_pairs")
+            assert a.sum() > 0
+            assert np.array_equal(a, jet_hits(pos, rot, params, search="grid"))

@@ -131,3 +131,31 @@ def test_make_scenario_names():
         make_scenario("nope")
     with pytest.raises(ValueError, match=r"SwapScenario.radius = 3"):
         SwapScenario(radius=3.0, sphere=True, centre=(0, 0, 2.0))
+
+
+@pytest.mark.parametrize("start, goal", [("grid", "sphere"), ("cube", "wall"), ("wall", "grid")])
+def test_swarm_formations_keep_their_spacing_and_are_seeded(start, goal):
+    from dwenv.scenarios import SwarmScenario
+
+    sc = SwarmScenario(n=200, spacing=1.2, start=start, goal=goal, jitter=0.1)
+    a, b = sc.sample(np.random.default_rng(3)), sc.sample(np.random.default_rng(3))
+    assert np.array_equal(a.goal, b.goal) and not a.hovering.any()
+    for pts in (a.start, a.goal):
+        d = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
+        np.fill_diagonal(d, np.inf)
+        assert d.min() >= 1.2 * (0.85 if "sphere" in (start, goal) else 1.0) - 2 * 0.1 * 3**0.5
+        assert pts[:, 2].min() == pytest.approx(1.0)
+    # sorted assignment: the goals are a permutation of the formation, matched in order
+    assert sorted(map(tuple, np.round(a.goal, 9))) == sorted(
+        map(tuple, np.round(sc.sample(np.random.default_rng(3)).goal, 9)))
+    other = sc.sample(np.random.default_rng(4))
+    assert not np.array_equal(a.goal, other.goal)  # another episode turns the goal
+
+
+def test_swarm_refuses_bad_params():
+    from dwenv.scenarios import make_scenario
+
+    with pytest.raises(ValueError, match=r"jitter = 0.8: must be in \[0, spacing / 2 = 0.75\)"):
+        make_scenario("swarm", jitter=0.8)
+    with pytest.raises(ValueError, match="goal"):
+        make_scenario("swarm", goal="helix")

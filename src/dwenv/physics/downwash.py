@@ -18,6 +18,7 @@ import numpy as np
 from dwenv.physics.jet import (
     _GL_W,
     _GL_X,
+    _HALF_TO_SIGMA,
     FORCE_GPD,
     FORCE_JET,
     FORCE_OMNI,
@@ -108,14 +109,95 @@ def _apply(lin, ang, rot, b, j, a, ax, ay, az, dx, dy, rho, arm_coef, r_j, torqu
 
 
 @numba.njit(cache=True)
+def _build_grid(pos_b, cell, start, items, cell_of):
+    """Bin UAVs into square horizontal cells (vertical columns) of side ``cell``.
+
+    Returns (x0, y0, nx, ny); ``items[start[c]:start[c + 1]]`` are cell c's UAVs in
+    index order (a counting sort)."""
+    n = pos_b.shape[0]
+    x0, y0 = pos_b[0, 0], pos_b[0, 1]
+    x1, y1 = x0, y0
+    for j in range(n):
+        x0 = min(x0, pos_b[j, 0])
+        x1 = max(x1, pos_b[j, 0])
+        y0 = min(y0, pos_b[j, 1])
+        y1 = max(y1, pos_b[j, 1])
+    nx = int((x1 - x0) / cell) + 1
+    ny = int((y1 - y0) / cell) + 1
+    start[: nx * ny + 1] = 0
+    for j in range(n):
+        c = min(int((pos_b[j, 0] - x0) / cell), nx - 1) * ny + min(
+            int((pos_b[j, 1] - y0) / cell), ny - 1)
+        cell_of[j] = c
+        start[c + 1] += 1
+    for c in range(nx * ny):
+        start[c + 1] += start[c]
+    fill = start[: nx * ny].copy()
+    for j in range(n):  # in index order, so each cell lists its UAVs in index order
+        c = cell_of[j]
+        items[fill[c]] = j
+        fill[c] += 1
+    return x0, y0, nx, ny
+
+
+@numba.njit(cache=True)
+def _capsule_candidates(pos_b, i, hx, hy, depth_max, reach, x0, y0, nx, ny, cell, start,
+                        items, cand):
+    """UAVs whose horizontal position lies within ``reach`` of the segment from UAV i
+    down its jet axis's horizontal run ``depth_max * (-hx, -hy)``: every UAV the jet can
+    touch, sorted by index. Returns their number."""
+    ax, ay = pos_b[i, 0], pos_b[i, 1]
+    bx, by = ax - depth_max * hx, ay - depth_max * hy
+    r = reach + 1e-9 * (1.0 + reach)  # rounding margin: the exact tests follow
+    lo_x = int(math.floor((min(ax, bx) - r - x0) / cell))
+    hi_x = int(math.floor((max(ax, bx) + r - x0) / cell))
+    lo_y = int(math.floor((min(ay, by) - r - y0) / cell))
+    hi_y = int(math.floor((max(ay, by) + r - y0) / cell))
+    sx, sy = bx - ax, by - ay
+    s2 = sx * sx + sy * sy
+    m = 0
+    for cx in range(max(lo_x, 0), min(hi_x, nx - 1) + 1):
+        for cy in range(max(lo_y, 0), min(hi_y, ny - 1) + 1):
+            c = cx * ny + cy
+            for q in range(start[c], start[c + 1]):
+                j = items[q]
+                if j == i:
+                    continue
+                qx, qy = pos_b[j, 0] - ax, pos_b[j, 1] - ay
+                t = 0.0 if s2 <= 0.0 else min(max((qx * sx + qy * sy) / s2, 0.0), 1.0)
+                ddx, ddy = qx - t * sx, qy - t * sy
+                if ddx * ddx + ddy * ddy <= r * r:
+                    cand[m] = j
+                    m += 1
+    cand[:m].sort()  # the all-pairs order: forces and the stack rule sum the same way
+    return m
+
+
+@numba.njit(cache=True)
 def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_radius,
                      eta, origin, force_model, c_d, z_min, spread, cutoff, stack_rule,
                      gpd_c1, gpd_c2, gpd_c3, omni_kr, omni_kz, tilt, torque, area_overlap,
-                     vector_torque, paper_sign, gl_x, gl_w, lin, ang):
+                     vector_torque, paper_sign, gl_x, gl_w, use_grid, lin, ang):
     n_batch, n_uav = thrust.shape
     sign = -1.0 if paper_sign else 1.0
     jet = force_model == FORCE_JET
     ordered = jet and stack_rule != STACK_ADD
+    # The grid applies where a jet's horizontal reach is bounded: the jet model (a
+    # cone: reach r_max + 4 sigma(depth), to the cutoff's depth) and the bounded and
+    # paper laws (r_i + r_max at any depth). The peers' formulas search all pairs.
+    grid = use_grid and (jet or force_model != FORCE_GPD and force_model != FORCE_OMNI)
+    cand = np.empty(n_uav, dtype=np.int64)
+    start = np.zeros(4 * n_uav + 2, dtype=np.int64)
+    items = np.empty(n_uav, dtype=np.int64)
+    cell_of = np.empty(n_uav, dtype=np.int64)
+    r_max = 0.0
+    for j in range(n_uav):
+        r_max = max(r_max, radius[j])
+    k_sigma = 4.0 * spread * _HALF_TO_SIGMA  # reach grows 4 sigma per metre of depth
+    sigma_cut = r_max / math.sqrt(2.0 * cutoff)  # no share above the cutoff beyond it
+    x0 = y0 = zlo = 0.0
+    nx = ny = 1
+    cell = 1.0
     # per-source buffers of the jet model's hits, flown in depth order for the stack rule
     h_j = np.empty(n_uav, dtype=np.int64)
     h_depth = np.empty(n_uav)
@@ -127,6 +209,18 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
     h_block = np.empty(n_uav)
     order = np.empty(n_uav, dtype=np.int64)
     for b in range(n_batch):
+        if grid:
+            zlo, xlo, xhi, ylo, yhi = pos[b, 0, 2], pos[b, 0, 0], pos[b, 0, 0], pos[b, 0, 1], \
+                pos[b, 0, 1]
+            for j in range(n_uav):
+                zlo = min(zlo, pos[b, j, 2])
+                xlo, xhi = min(xlo, pos[b, j, 0]), max(xhi, pos[b, j, 0])
+                ylo, yhi = min(ylo, pos[b, j, 1]), max(yhi, pos[b, j, 1])
+            # about one UAV a column, and at most 4 N columns
+            cell = max(math.sqrt(max((xhi - xlo) * (yhi - ylo), 1e-12) / n_uav), 0.05)
+            while (int((xhi - xlo) / cell) + 1) * (int((yhi - ylo) / cell) + 1) > 4 * n_uav:
+                cell *= 1.5
+            x0, y0, nx, ny = _build_grid(pos[b], cell, start, items, cell_of)
         for i in range(n_uav):
             t_i = thrust[b, i]
             if t_i <= 0.0:
@@ -144,7 +238,35 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
             px, py, pz = pos[b, i, 0], pos[b, i, 1], pos[b, i, 2]
             r_i = radius[i]
             n_hit = 0
-            for j in range(n_uav):
+            m = n_uav
+            use_cand = False
+            if grid:
+                # Where can UAV i's jet touch anyone? A UAV at depth d below it (body
+                # frame) and rho from its axis lies, seen from above, within rho of
+                # p_i - d a_h (a = the body z axis), and its height satisfies
+                # d a_z <= (z_i - z_j) + rho sin(tilt). With rho <= reach(d) = ra + rb d
+                # that bounds d by D, and the UAVs within reach(D) of that segment are all
+                # the jet can touch. Tilted past the point where the bound fails (a_z <=
+                # rb sin(tilt)), the source searches all pairs.
+                if jet:
+                    ra = r_max + k_sigma * origin[i] * r_i
+                    rb = k_sigma
+                    d_cut = sigma_cut / (spread * _HALF_TO_SIGMA) - origin[i] * r_i
+                else:
+                    ra = r_i + r_max
+                    rb = 0.0
+                    d_cut = math.inf
+                s_tilt = math.sqrt(max(0.0, 1.0 - r22 * r22))
+                den = r22 - rb * s_tilt
+                if den > 1e-9:
+                    d_max = min(d_cut, ((pz - zlo) + ra * s_tilt) / den)
+                    if d_max < 0.0:
+                        d_max = 0.0
+                    m = _capsule_candidates(pos[b], i, r02, r12, d_max, ra + rb * d_max,
+                                            x0, y0, nx, ny, cell, start, items, cand)
+                    use_cand = True
+            for q in range(m):
+                j = cand[q] if use_cand else q
                 if j == i:
                     continue
                 ex = pos[b, j, 0] - px
@@ -245,11 +367,43 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
 
 
 @numba.njit(cache=True)
-def _jet_hits_kernel(pos, rot, hit_r2, tilt, hits):
+def _jet_hits_kernel(pos, rot, hit_r2, tilt, use_grid, hits):
     n_batch, n_uav = pos.shape[0], pos.shape[1]
+    cand = np.empty(n_uav, dtype=np.int64)
+    start = np.zeros(4 * n_uav + 2, dtype=np.int64)
+    items = np.empty(n_uav, dtype=np.int64)
+    cell_of = np.empty(n_uav, dtype=np.int64)
+    reach = math.sqrt(hit_r2)
     for b in range(n_batch):
-        for i in range(n_uav):
+        x0 = y0 = zlo = 0.0
+        nx = ny = 1
+        cell = 1.0
+        if use_grid:
+            zlo, xlo, xhi, ylo, yhi = pos[b, 0, 2], pos[b, 0, 0], pos[b, 0, 0], pos[b, 0, 1], \
+                pos[b, 0, 1]
             for j in range(n_uav):
+                zlo = min(zlo, pos[b, j, 2])
+                xlo, xhi = min(xlo, pos[b, j, 0]), max(xhi, pos[b, j, 0])
+                ylo, yhi = min(ylo, pos[b, j, 1]), max(yhi, pos[b, j, 1])
+            cell = max(math.sqrt(max((xhi - xlo) * (yhi - ylo), 1e-12) / n_uav), 0.05)
+            while (int((xhi - xlo) / cell) + 1) * (int((yhi - ylo) / cell) + 1) > 4 * n_uav:
+                cell *= 1.5
+            x0, y0, nx, ny = _build_grid(pos[b], cell, start, items, cell_of)
+        for i in range(n_uav):
+            m = n_uav
+            use_cand = False
+            if use_grid:  # as in the downwash kernel, with a reach of hit_radius at any depth
+                a_z = rot[b, i, 2, 2] if tilt else 1.0
+                s_tilt = math.sqrt(max(0.0, 1.0 - a_z * a_z))
+                if a_z > 1e-9:
+                    d_max = max(((pos[b, i, 2] - zlo) + reach * s_tilt) / a_z, 0.0)
+                    hx = rot[b, i, 0, 2] if tilt else 0.0
+                    hy = rot[b, i, 1, 2] if tilt else 0.0
+                    m = _capsule_candidates(pos[b], i, hx, hy, d_max, reach, x0, y0, nx, ny,
+                                            cell, start, items, cand)
+                    use_cand = True
+            for q in range(m):
+                j = cand[q] if use_cand else q
                 if j == i:
                     continue
                 ex = pos[b, j, 0] - pos[b, i, 0]
@@ -275,13 +429,15 @@ def _check_shapes(pos, rot, thrust=None):
     return lead, lead[-1], int(np.prod(lead[:-1], dtype=np.int64))
 
 
-def jet_hits(pos, rot, params: DownwashParams) -> np.ndarray:
+def jet_hits(pos, rot, params: DownwashParams, search: str = "auto") -> np.ndarray:
     """Which UAV lies in which jet, by the geometry of the hit test alone.
 
     Args:
         pos: ``(..., N, 3)`` positions, m.
         rot: ``(..., N, 3, 3)`` body->world rotations.
         params: Gives ``r_uav`` and whether jets follow attitude (``tilt``).
+        search: ``"grid"``, ``"all_pairs"`` or ``"auto"``, as for :func:`downwash_effect`
+            (the same answer either way).
 
     Returns:
         ``(..., N, N)`` bool, ``[..., i, j]`` true when UAV j is in UAV i's jet: below it
@@ -293,7 +449,7 @@ def jet_hits(pos, rot, params: DownwashParams) -> np.ndarray:
     hits = np.zeros((m, n_uav, n_uav), dtype=np.bool_)
     _jet_hits_kernel(np.ascontiguousarray(pos).reshape(m, n_uav, 3),
                      np.ascontiguousarray(rot).reshape(m, n_uav, 3, 3),
-                     params.hit_radius**2, params.tilt, hits)
+                     params.hit_radius**2, params.tilt, _use_grid(search, n_uav), hits)
     return hits.reshape(lead + (n_uav,))
 
 
@@ -332,8 +488,18 @@ def fleet_arrays(params: DownwashParams, n_uav: int,
     }
 
 
+SEARCHES = ("auto", "grid", "all_pairs")
+GRID_FROM = 64  # "auto" uses the grid from this many UAVs on
+
+
+def _use_grid(search: str, n_uav: int) -> bool:
+    if search not in SEARCHES:
+        raise ValueError(f"search = {search!r}: must be one of {SEARCHES}")
+    return search == "grid" or (search == "auto" and n_uav >= GRID_FROM)
+
+
 def downwash_effect(pos, rot, thrust_per_mass, params: DownwashParams,
-                    vehicles: Sequence[str | Vehicle] | None = None):
+                    vehicles: Sequence[str | Vehicle] | None = None, search: str = "auto"):
     """Downwash acceleration on every UAV, summed over every jet that hits it.
 
     Args:
@@ -344,6 +510,12 @@ def downwash_effect(pos, rot, thrust_per_mass, params: DownwashParams,
         params: Downwash model and options.
         vehicles: One vehicle profile (name or :class:`Vehicle`) per UAV for a mixed
             fleet; ``None``: all UAVs have the size and mass of ``params``.
+        search: How pairs are found: ``"grid"`` (vertical columns: a jet reaches a
+            bounded horizontal distance, so only nearby columns are searched),
+            ``"all_pairs"``, or ``"auto"`` (the grid from ``GRID_FROM`` UAVs on). Both
+            give the same result bit for bit: the grid only skips pairs the exact tests
+            would reject, and visits the others in the same order. The peers' formulas
+            (``gpd``, ``omnidrones``) always search all pairs.
 
     Returns:
         ``(lin_acc, ang_acc)``: world-frame linear acceleration ``(..., N, 3)`` in
@@ -369,7 +541,7 @@ def downwash_effect(pos, rot, thrust_per_mass, params: DownwashParams,
         params.gpd_c2, params.gpd_c3, params.omni_kr, params.omni_kz,
         params.tilt, params.torque, params.overlap == "area",
         params.torque_model == "vector", params.torque_sign == "paper", _GL_X, _GL_W,
-        lin, ang,
+        _use_grid(search, n_uav), lin, ang,
     )
     return lin.reshape(lead + (3,)), ang.reshape(lead + (2,))
 

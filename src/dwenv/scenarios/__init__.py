@@ -10,6 +10,7 @@ from dwenv.scenarios.library import (
     RandomScenario,
     StackScenario,
     SwapScenario,
+    SwarmScenario,
 )
 from dwenv.scenarios.placement import place_separated
 
@@ -19,6 +20,7 @@ SCENARIOS = {
     "swap": SwapScenario,
     "stack": StackScenario,
     "random": RandomScenario,
+    "swarm": SwarmScenario,
     "explicit": ExplicitScenario,
 }
 
@@ -46,6 +48,7 @@ __all__ = [
     "ScenarioSample",
     "StackScenario",
     "SwapScenario",
+    "SwarmScenario",
     "make_scenario",
     "place_separated",
 ]

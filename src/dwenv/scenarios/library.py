@@ -296,3 +296,97 @@ class ExplicitScenario:
     def sample(self, rng: np.random.Generator) -> ScenarioSample:
         hovering = np.all(self.start == self.goal, axis=-1)
         return ScenarioSample(start=self.start.copy(), goal=self.goal.copy(), hovering=hovering)
+
+
+SWARM_FORMATIONS = ("grid", "cube", "sphere", "wall")
+
+
+def formation(kind: str, n: int, spacing: float) -> np.ndarray:
+    """``n`` points of a formation, neighbours ``spacing`` apart, centred on the origin.
+
+    ``grid``: a horizontal square lattice (a drone show's take-off pad); ``cube``: a 3D
+    lattice; ``wall``: a vertical square lattice (x-z); ``sphere``: a shell of Fibonacci
+    points whose radius puts neighbours about ``spacing`` apart.
+    """
+    if kind == "sphere":
+        radius = spacing * math.sqrt(n / (4.0 * math.pi)) * 1.05 if n > 1 else 0.0
+        k = np.arange(n) + 0.5
+        phi = np.arccos(1.0 - 2.0 * k / n)
+        theta = math.pi * (1.0 + math.sqrt(5.0)) * k
+        return radius * np.stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi),
+                                  np.cos(phi)], axis=-1)
+    dims = 3 if kind == "cube" else 2
+    side = math.ceil(n ** (1.0 / dims) - 1e-9)
+    idx = np.indices((side,) * dims).reshape(dims, -1).T[:n].astype(np.float64)
+    pts = (idx - (side - 1) / 2.0) * spacing
+    if kind == "grid":
+        return np.concatenate([pts, np.zeros((n, 1))], axis=-1)
+    if kind == "wall":
+        return np.stack([pts[:, 0], np.zeros(n), pts[:, 1]], axis=-1)
+    return pts
+
+
+@dataclass(frozen=True)
+class SwarmScenario:
+    """A drone show: N UAVs fly from one formation to another in a volume.
+
+    Each episode turns the goal formation by a random angle about the vertical, jitters
+    every point by up to ``jitter`` m and, with ``assignment="sorted"``, gives the i-th
+    start (in (x, y, z) order) the i-th goal in the same order, so that paths cross
+    little; ``"random"`` assigns goals at random (paths cross everywhere).
+
+    Attributes:
+        n: Number of UAVs (default 1000).
+        spacing: Distance between neighbours in both formations, m: the density
+            (one UAV per spacing^3 in a cube).
+        start: Start formation, one of ``grid``, ``cube``, ``sphere``, ``wall``.
+        goal: Goal formation.
+        altitude: Height of the lowest start and of the goal formation's bottom, m.
+        jitter: Largest random offset of each point along each axis, m (below spacing/2
+            keeps neighbours apart).
+        assignment: ``"sorted"`` or ``"random"``.
+    """
+
+    n: int = 1000
+    spacing: float = 1.5
+    start: str = "grid"
+    goal: str = "sphere"
+    altitude: float = 1.0
+    jitter: float = 0.1
+    assignment: str = "sorted"
+
+    def __post_init__(self):
+        from dwenv.validation import check_choice
+
+        _count(self, "n", 1)
+        _positive(self, "spacing", "altitude")
+        check_choice("SwarmScenario", "start", self.start, SWARM_FORMATIONS)
+        check_choice("SwarmScenario", "goal", self.goal, SWARM_FORMATIONS)
+        check_choice("SwarmScenario", "assignment", self.assignment, ("sorted", "random"))
+        if not (isinstance(self.jitter, (int, float)) and 0.0 <= self.jitter < self.spacing / 2):
+            raise ValueError(f"SwarmScenario.jitter = {self.jitter!r}: must be in "
+                             f"[0, spacing / 2 = {self.spacing / 2:g})")
+
+    @property
+    def n_uavs(self) -> int:
+        return self.n
+
+    def sample(self, rng: np.random.Generator) -> ScenarioSample:
+        start = formation(self.start, self.n, self.spacing)
+        goal = formation(self.goal, self.n, self.spacing)
+        a = rng.uniform(0.0, 2.0 * math.pi)
+        c, s = math.cos(a), math.sin(a)
+        goal = goal @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]).T
+        start = start + rng.uniform(-self.jitter, self.jitter, start.shape)
+        goal = goal + rng.uniform(-self.jitter, self.jitter, goal.shape)
+        start[:, 2] += self.altitude - start[:, 2].min()
+        goal[:, 2] += self.altitude - goal[:, 2].min()
+        if self.assignment == "sorted":
+            order_s = np.lexsort((start[:, 2], start[:, 1], start[:, 0]))
+            order_g = np.lexsort((goal[:, 2], goal[:, 1], goal[:, 0]))
+            matched = np.empty_like(goal)
+            matched[order_s] = goal[order_g]
+            goal = matched
+        else:
+            goal = goal[rng.permutation(self.n)]
+        return ScenarioSample(start=start, goal=goal, hovering=np.zeros(self.n, bool))
