@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from dwenv.baselines.neighbors import knn_grid
 from dwenv.baselines.orca_lp import solve
 from dwenv.baselines.orca_planes import cylinder_plane, sphere_plane
+from dwenv.core.neighbors import knn_grid
 from dwenv.policy import PLANNER_RULES
 from dwenv.validation import (
     check_choice,

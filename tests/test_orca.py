@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import dwenv
-from dwenv.baselines.neighbors import nearest_within
 from dwenv.baselines.orca import OrcaParams, OrcaPolicy, orca_velocities, preferred_velocity
 from dwenv.baselines.orca_lp import solve
 from dwenv.baselines.orca_planes import cylinder_signed_distance, sphere_plane
+from dwenv.core.neighbors import nearest_within
 from dwenv.evaluation import evaluate
 from dwenv.shapes import Shape
 

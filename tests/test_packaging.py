@@ -99,6 +99,8 @@ def test_installed_wheel_runs_every_command(installed):
 
     _, site, work = installed
     env = {**os.environ, "PYTHONPATH": str(site), "MPLBACKEND": "Agg"}
+    (work / "spec.json").write_text('{"episodes": 1, "policies": ["orca"], "base": '
+                                    '{"max_time": 1}, "grid": {"r_alpha": [0.45, 0.5]}}')
     short = ["--episodes", "1", "--max-time", "1"]
     commands = [
         ["--version"],
@@ -110,6 +112,9 @@ def test_installed_wheel_runs_every_command(installed):
         ["replay", "r.npz", "--out", "r.gif", "--every", "25"],
         ["fig4", "--duration", "1", "--no-plot", "--out", "f"],
         ["force-curve", "--out", "fc"],
+        ["sweep", "spec.json", "--workers", "1", "--out", "sw", "--plot", "--no-progress"],
+        ["tune-shape", "--trials", "1", "--episodes", "1", "--heldout-episodes", "1",
+         "--set", "max_time=1", "--workers", "1", "--out", "ts", "--no-progress"],
         ["flocking-factors", "--episodes", "1", "--out", "ff"],
         ["train", "--scenario", "random", "--scenario-params", '{"n": 2}', "--n-envs", "1",
          "--max-time", "0.5", "--n-steps", "16", "--batch-size", "32", "--n-epochs", "1",
@@ -121,7 +126,7 @@ def test_installed_wheel_runs_every_command(installed):
         assert res.returncode == 0, (args, res.stderr[-2000:])
         if args == ["--version"]:
             assert res.stdout.strip() == "dwenv 0.1.0"
-    for out in ("e", "c", "t", "f", "fc", "ff", "tr"):
+    for out in ("e", "c", "t", "f", "fc", "ff", "tr", "sw", "ts"):
         assert any((work / out).iterdir()), out
     assert (work / "r.gif").stat().st_size > 1000
     # the wheel's own code ran, not the source tree's

@@ -7,11 +7,13 @@ them again changes nothing until they are reset.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from dwenv.config import EnvConfig
+from dwenv.core.neighbors import GRID_FROM, knn_grid_batched, pairs_within
 from dwenv.core.reward import default_reward
 from dwenv.core.state import EnvState, EpisodeStats
 from dwenv.physics import UAVState, jet_hits
@@ -65,9 +67,31 @@ def reset(config: EnvConfig, rngs: list[np.random.Generator]) -> EnvState:
 
 
 def _min_separation(pos: np.ndarray) -> np.ndarray:
+    """``(B,)`` smallest centre distance between two UAVs of each episode."""
     n = pos.shape[1]
     if n < 2:
         return np.full(pos.shape[0], np.inf)
+    if n < GRID_FROM:
+        return _min_separation_all_pairs(pos)
+    # Every UAV's nearest neighbour within twice the typical spacing, through the grid:
+    # wherever one exists, the closest pair is among them; episodes with none search all
+    # pairs.
+    ext = np.maximum(pos.max(axis=1) - pos.min(axis=1), 1e-3)
+    rng = max(0.05, 2.0 * float(np.max(np.prod(ext, axis=-1) / n)) ** (1.0 / 3.0))
+    idx = np.zeros(pos.shape[:2] + (1,), dtype=np.int64)
+    count = np.zeros(pos.shape[:2], dtype=np.int64)
+    knn_grid_batched(np.ascontiguousarray(pos, dtype=np.float64), 1, rng, 1.0, idx, count)
+    rel = np.take_along_axis(pos, idx, axis=1) - pos
+    d = np.sqrt(np.einsum("bnk,bnk->bn", rel, rel))
+    out = np.where(count > 0, d, np.inf).min(axis=1)
+    far = np.flatnonzero(~np.isfinite(out))
+    if far.size:
+        out[far] = _min_separation_all_pairs(pos[far])
+    return out
+
+
+def _min_separation_all_pairs(pos: np.ndarray) -> np.ndarray:
+    n = pos.shape[1]
     rel = pos[:, None] - pos[:, :, None]
     d = np.sqrt(np.einsum("bijk,bijk->bij", rel, rel))
     d[:, np.arange(n), np.arange(n)] = np.inf
@@ -94,15 +118,24 @@ def _limit_norm(x: np.ndarray, limit: float) -> np.ndarray:
     return x * np.minimum(1.0, limit / np.maximum(norm, 1e-300))
 
 
-def _collisions(config: EnvConfig, pos: np.ndarray):
-    """Body-body contacts ``(B, N, N)`` (discs of radius r_uav, height body_height)."""
+def _collisions(config: EnvConfig, pos: np.ndarray) -> np.ndarray:
+    """Body-body contacts (discs of radius r_uav, height body_height) as ``(P, 3)`` pairs
+    ``(b, i, j)``, ``i < j``, in (b, i, j) order; through the grid from ``GRID_FROM`` UAVs."""
     r = config.downwash_params.r_uav
-    rel = pos[:, None] - pos[:, :, None]
-    horiz2 = rel[..., 0] ** 2 + rel[..., 1] ** 2
-    contact = (horiz2 < (2 * r) ** 2) & (np.abs(rel[..., 2]) < config.body_height)
     n = pos.shape[1]
-    contact[:, np.arange(n), np.arange(n)] = False
-    return contact
+    if n < GRID_FROM:
+        rel = pos[:, None] - pos[:, :, None]
+        horiz2 = rel[..., 0] ** 2 + rel[..., 1] ** 2
+        contact = (horiz2 < (2 * r) ** 2) & (np.abs(rel[..., 2]) < config.body_height)
+        iu, ju = np.triu_indices(n, k=1)
+        bb, pp = np.nonzero(contact[:, iu, ju])
+        return np.stack([bb, iu[pp], ju[pp]], axis=-1).astype(np.int64)
+    # a contact is closer than hypot(2 r, body_height): the grid finds those pairs, and the
+    # same test as above keeps the contacts
+    cand = pairs_within(pos, math.hypot(2 * r, config.body_height) * (1.0 + 1e-9))
+    rel = pos[cand[:, 0], cand[:, 2]] - pos[cand[:, 0], cand[:, 1]]
+    horiz2 = rel[:, 0] ** 2 + rel[:, 1] ** 2
+    return cand[(horiz2 < (2 * r) ** 2) & (np.abs(rel[:, 2]) < config.body_height)]
 
 
 def step(config: EnvConfig, state: EnvState, action: np.ndarray,
@@ -149,14 +182,14 @@ def step(config: EnvConfig, state: EnvState, action: np.ndarray,
     arrived = state.arrived | arrived_now
     arrival_time = np.where(arrived_now, t[:, None], state.arrival_time)
 
-    contact = _collisions(config, pos) & live[:, None, None]
+    pairs = _collisions(config, pos)
+    pairs = pairs[live[pairs[:, 0]]]
+    bb = pairs[:, 0]
     ground_now = (pos[..., 2] <= 0.0) & ~state.stats.ground & lv
-    body_now = contact.any(axis=-1)
+    body_now = np.zeros(pos.shape[:2], dtype=bool)
+    body_now[bb, pairs[:, 1]] = True
+    body_now[bb, pairs[:, 2]] = True
     collided_now = (body_now | ground_now) & lv
-    iu, ju = np.triu_indices(state.n_uavs, k=1)
-    pair_hit = contact[:, iu, ju]  # (B, P)
-    bb, pp = np.nonzero(pair_hit)
-    pairs = np.stack([bb, iu[pp], ju[pp]], axis=-1).astype(np.int64)
     collided = state.collided | collided_now
     any_collision = collided.any(axis=-1)
 

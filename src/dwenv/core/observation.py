@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from dwenv.config import EnvConfig
+from dwenv.core.neighbors import GRID_FROM
 from dwenv.core.state import EnvState
 
 SELF_FEATURES = ("vel_x", "vel_y", "vel_z", "goal_dx", "goal_dy", "goal_dz", "roll", "pitch",
@@ -39,6 +40,8 @@ def nearest_neighbors(pos: np.ndarray, k: int, sensing_range: float,
         bool, false for padding (fewer than k others) and for UAVs out of range.
     """
     b, n, _ = pos.shape
+    if n >= GRID_FROM and k > 0:
+        return _nearest_neighbors_grid(pos, k, sensing_range, vertical_scale)
     rel = pos[:, None, :, :] - pos[:, :, None, :]  # [b, i, j] = p_j - p_i
     d2 = np.einsum("bijk,bijk->bij", rel, rel)
     d2[:, np.arange(n), np.arange(n)] = np.inf
@@ -59,6 +62,30 @@ def nearest_neighbors(pos: np.ndarray, k: int, sensing_range: float,
         idx = np.concatenate([idx, np.zeros((b, n, k - m), dtype=idx.dtype)], axis=-1)
         valid = np.concatenate([valid, np.zeros((b, n, k - m), dtype=bool)], axis=-1)
     return idx, valid
+
+
+def _nearest_neighbors_grid(pos, k, sensing_range, vertical_scale):
+    """:func:`nearest_neighbors` through the grid, for large N.
+
+    Ranking by ``d2 + (s^2 - 1) dz^2`` is ranking by distance in coordinates whose heights
+    are scaled by s. A UAV within sensing range lies within ``range * max(1, s)`` there,
+    so the k nearest within that scaled range hold every valid neighbour, in the same
+    order as the all-pairs search (equal distances aside); slots past them, and UAVs
+    outside the sensing range, are invalid (index 0), which the observation zeroes.
+    """
+    from dwenv.core.neighbors import knn_grid_batched
+
+    b, n, _ = pos.shape
+    idx = np.zeros((b, n, k), dtype=np.int64)
+    count = np.zeros((b, n), dtype=np.int64)
+    knn_grid_batched(np.ascontiguousarray(pos, dtype=np.float64), k,
+                     float(sensing_range * max(1.0, vertical_scale)), float(vertical_scale),
+                     idx, count)
+    filled = np.arange(k)[None, None, :] < count[..., None]
+    bi = np.arange(b)[:, None, None]
+    rel = pos[bi, idx] - pos[:, :, None]
+    valid = filled & (np.einsum("bnkc,bnkc->bnk", rel, rel) < sensing_range**2)
+    return np.where(valid, idx, 0).astype(np.intp), valid
 
 
 def neighbor_vertical_scale(config: EnvConfig) -> float:

@@ -3,9 +3,12 @@ signature can replace it: ``parallel_env(reward_fn=my_reward)``."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from dwenv.config import EnvConfig
+from dwenv.core.neighbors import GRID_FROM, pairs_within
 from dwenv.core.state import EnvState
 from dwenv.shapes import Shape
 
@@ -14,11 +17,23 @@ def shape_penetration(config: EnvConfig, pos: np.ndarray, shape: Shape | None = 
                       ) -> np.ndarray:
     """``(B, N)`` deepest penetration (0..1) of any other UAV into each UAV's shape
     (the interaction shape unless ``shape`` is given)."""
-    rel = pos[:, None, :, :] - pos[:, :, None, :]
-    pen = (config.interaction if shape is None else shape).penetration(rel)
+    shape = config.interaction if shape is None else shape
     n = pos.shape[1]
-    pen[:, np.arange(n), np.arange(n)] = 0.0
-    return pen.max(axis=-1)
+    if n < GRID_FROM:
+        rel = pos[:, None, :, :] - pos[:, :, None, :]
+        pen = shape.penetration(rel)
+        pen[:, np.arange(n), np.arange(n)] = 0.0
+        return pen.max(axis=-1)
+    # only pairs inside the region's bounding sphere can penetrate it: found through the
+    # grid, each pair's depth counts for both UAVs (it is symmetric in the offset)
+    reach = shape.r_alpha if shape.kind == "sphere" else math.hypot(shape.r_alpha,
+                                                                    shape.half_height)
+    cand = pairs_within(pos, reach * (1.0 + 1e-9))
+    pen = shape.penetration(pos[cand[:, 0], cand[:, 2]] - pos[cand[:, 0], cand[:, 1]])
+    out = np.zeros(pos.shape[:2])
+    np.maximum.at(out, (cand[:, 0], cand[:, 1]), pen)
+    np.maximum.at(out, (cand[:, 0], cand[:, 2]), pen)
+    return out
 
 
 def downwash_caused(state: EnvState) -> np.ndarray:

@@ -1,0 +1,68 @@
+"""Large fleets: the env's grid searches (collisions, shape penalty, smallest separation,
+observed neighbours, downwash) give what the all-pairs searches give."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dwenv
+from dwenv.core import engine, observation, reward
+from dwenv.core.neighbors import pairs_within
+from dwenv.physics import downwash
+
+
+def _all_pairs(monkeypatch):
+    for mod in (engine, reward, observation):
+        monkeypatch.setattr(mod, "GRID_FROM", 10**9)
+    monkeypatch.setattr(downwash, "GRID_FROM", 10**9)
+
+
+def _fly(cfg, steps, seed=0):
+    rng = np.random.default_rng(seed)
+    state = engine.reset(cfg, [np.random.default_rng(seed + k) for k in range(2)])
+    out = []
+    for _ in range(steps):
+        act = rng.uniform(-1, 1, size=(2, cfg.n_uavs, 3))
+        state, r, ev = engine.step(cfg, state, act)
+        out.append((state, r, ev, observation.observe(cfg, state)))
+    return out
+
+
+@pytest.mark.parametrize("shape, metric", [("sphere", "euclidean"), ("cylinder", "jet")])
+def test_env_steps_through_the_grid_equal_all_pairs(monkeypatch, shape, metric):
+    # a dense swarm so that shapes overlap, bodies touch and jets hit
+    cfg = dwenv.EnvConfig(scenario="swarm", scenario_params={"n": 150, "spacing": 0.35,
+                                                             "start": "cube", "goal": "wall",
+                                                             "jitter": 0.05},
+                          shape=shape, r_alpha=0.5, neighbor_metric=metric, max_time=0.6,
+                          terminate_on_collision=False,
+                          reward={"shape": -1.0, "jet_column": -1.0})
+    grid = _fly(cfg, 40)
+    _all_pairs(monkeypatch)
+    ref = _fly(cfg, 40)
+    n_pairs = 0
+    for (sg, rg, eg, og), (sa, ra, ea, oa) in zip(grid, ref, strict=True):
+        np.testing.assert_array_equal(sg.uav.pos, sa.uav.pos)
+        np.testing.assert_array_equal(sg.in_jet, sa.in_jet)
+        np.testing.assert_array_equal(eg.collision_pairs, ea.collision_pairs)
+        np.testing.assert_array_equal(sg.collided, sa.collided)
+        np.testing.assert_array_equal(rg, ra)
+        np.testing.assert_array_equal(og, oa)
+        np.testing.assert_allclose(sg.stats.min_separation, sa.stats.min_separation,
+                                   rtol=1e-12, atol=0)
+        n_pairs += len(eg.collision_pairs)
+    assert n_pairs > 0 and grid[-1][0].in_jet.any()  # the test saw contacts and jets
+    assert np.abs(grid[-1][3]).sum() > 0
+
+
+def test_pairs_within_is_the_upper_triangle_in_order():
+    rng = np.random.default_rng(0)
+    pos = rng.uniform(0, 5, (3, 300, 3))
+    got = pairs_within(pos, 0.7)
+    rel = pos[:, None] - pos[:, :, None]
+    d = np.sqrt((rel**2).sum(-1))
+    iu, ju = np.triu_indices(300, 1)
+    bb, pp = np.nonzero(d[:, iu, ju] < 0.7)
+    assert len(got) > 100
+    np.testing.assert_array_equal(got, np.stack([bb, iu[pp], ju[pp]], -1))
