@@ -3,7 +3,11 @@
 Run: ``python benchmarks/bench_physics.py [--seconds S]``. One process, one thread.
 UAVs are spread at the paper's density (20 UAVs in a 2 m x 2 m x 1 m box, the box
 growing with N), downwash on, random commands. Every case runs under the measured
-default (``"jet"``) and the pre-calibration ``"bounded"`` model, in the same run.
+default (``"jet"``) and the pre-calibration ``"bounded"`` model, in the same run. From
+64 UAVs on the downwash kernel searches a column grid (``search="auto"``); those rows
+are also timed with the all-pairs search beside them (the same forces, bit for bit).
+The last rows time a whole env step at N = 1000 (the ``swarm`` scenario: physics,
+collisions, statistics, reward and the observation) against its physics step alone.
 """
 
 from __future__ import annotations
@@ -41,18 +45,14 @@ def time_it(fn, seconds: float) -> float:
             return elapsed / n
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=2.0, help="time per case")
-    parser.add_argument("--models", nargs="+", default=["jet", "bounded"],
-                        help="force models to time (default: %(default)s)")
-    args = parser.parse_args()
-    quad = QuadrotorParams()
-    print(f"{'model':>8} {'B':>5} {'N':>5} {'step ms':>10} {'agent-steps/s':>15} "
-          f"{'downwash ms':>12}")
-    for model, b, n in [(m, b, n) for m in args.models for b, n in CASES]:
+def _time_step(b, n, model, seconds, quad, all_pairs: bool):
+    from dwenv.physics import downwash as dw_mod
+
+    saved = dw_mod.GRID_FROM
+    dw_mod.GRID_FROM = 10**9 if all_pairs else saved
+    try:
         dw = DownwashParams(force_model=model)
-        rng = np.random.default_rng(0)  # the same scenes for every model
+        rng = np.random.default_rng(0)  # the same scenes for every model and search
         state = scene(b, n, rng)
         cmd = rng.uniform(-3, 3, size=state.pos.shape)
         holder = {"s": state}
@@ -60,14 +60,60 @@ def main() -> None:
         def one_step(holder=holder, cmd=cmd, dw=dw):
             holder["s"], _ = step(holder["s"], cmd, 0.01, quad, dw)
 
-        per_step = time_it(one_step, args.seconds)
+        per_step = time_it(one_step, seconds)
         thrust = np.full((b, n), quad.g)
-        rot = state.rot
-        per_dw = time_it(lambda s=state, r=rot, t=thrust, dw=dw: downwash_effect(s.pos, r, t, dw),
-                         args.seconds / 2)
-        print(f"{model:>8} {b:>5} {n:>5} {per_step * 1e3:>10.3f} {b * n / per_step:>15,.0f} "
-              f"{per_dw * 1e3:>12.3f}")
-    print(f"target at (1024, 20): {TARGET:,} agent-steps/s; "
+        per_dw = time_it(lambda s=state, t=thrust, dw=dw: downwash_effect(s.pos, s.rot, t, dw),
+                         seconds / 2)
+    finally:
+        dw_mod.GRID_FROM = saved
+    return per_step, per_dw
+
+
+def env_rows(seconds: float) -> None:
+    import dwenv
+    from dwenv.core import engine
+    from dwenv.core.observation import observe
+
+    cfg = dwenv.EnvConfig(scenario="swarm", max_time=1e6)
+    state = engine.reset(cfg, [np.random.default_rng(0)])
+    act = np.random.default_rng(1).uniform(-1, 1, (1, cfg.n_uavs, 3))
+    holder = {"s": state}
+
+    def env_step():
+        holder["s"], _, _ = engine.step(cfg, holder["s"], act)
+        observe(cfg, holder["s"])
+
+    per_env = time_it(env_step, seconds)
+    s = holder["s"]
+    cmd = engine.command_from_action(cfg, s.uav, act)
+    per_phys = time_it(lambda: step(s.uav, cmd, cfg.dt, cfg.quad, cfg.active_downwash,
+                                    substeps=cfg.substeps), seconds)
+    print(f"env step + observation, swarm N = {cfg.n_uavs} (spacing "
+          f"{cfg.scenario_obj.spacing} m, jet): {per_env * 1e3:.3f} ms "
+          f"({cfg.n_uavs / per_env:,.0f} agent-steps/s); its physics step "
+          f"{per_phys * 1e3:.3f} ms; ratio {per_env / per_phys:.1f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=2.0, help="time per case")
+    parser.add_argument("--models", nargs="+", default=["jet", "bounded"],
+                        help="force models to time (default: %(default)s)")
+    args = parser.parse_args()
+    from dwenv.physics.downwash import GRID_FROM
+
+    quad = QuadrotorParams()
+    print(f"{'model':>8} {'B':>5} {'N':>5} {'search':>9} {'step ms':>10} {'agent-steps/s':>15} "
+          f"{'downwash ms':>12}")
+    for model, b, n in [(m, b, n) for m in args.models for b, n in CASES]:
+        searches = ("grid", "all-pairs") if n >= GRID_FROM else ("all-pairs",)
+        for search in searches:
+            per_step, per_dw = _time_step(b, n, model, args.seconds, quad,
+                                          all_pairs=search == "all-pairs")
+            print(f"{model:>8} {b:>5} {n:>5} {search:>9} {per_step * 1e3:>10.3f} "
+                  f"{b * n / per_step:>15,.0f} {per_dw * 1e3:>12.3f}")
+    env_rows(args.seconds)
+    print(f"target at (1024, 20): {TARGET:,} agent-steps/s; at (1, 1000): 2,000,000; "
           f"VMAS (CPU, 1024 x 20, issue #2): {VMAS_1024x20} agent-steps/s")
 
 
