@@ -24,6 +24,27 @@ def _bucket(cx, cy, cz, mask):
 
 
 @numba.njit(cache=True)
+def _hash_cells(pos, inv, mask, cell, bucket, start, items):
+    """Cubic cells of side ``1 / inv`` for ``pos (N, 3)``, hashed into ``mask + 1``
+    buckets and sorted by bucket (counting sort): ``items[start[t]:start[t + 1]]`` are
+    bucket t's UAVs, in index order."""
+    n = pos.shape[0]
+    for i in range(n):
+        for a in range(3):
+            cell[i, a] = int(math.floor(pos[i, a] * inv))
+        bucket[i] = _bucket(cell[i, 0], cell[i, 1], cell[i, 2], mask)
+    start[:] = 0
+    for i in range(n):
+        start[bucket[i] + 1] += 1
+    for t in range(mask + 1):
+        start[t + 1] += start[t]
+    fill = start[:-1].copy()
+    for i in range(n):  # stable: agents stay in index order within a bucket
+        items[fill[bucket[i]]] = i
+        fill[bucket[i]] += 1
+
+
+@numba.njit(cache=True)
 def knn_grid(pos, k, rng, idx, count):
     """Fill ``idx (N, k)`` and ``count (N,)`` for positions ``pos (N, 3)``."""
     n = pos.shape[0]
@@ -38,20 +59,9 @@ def knn_grid(pos, k, rng, idx, count):
     mask = table - 1
     cell = np.empty((n, 3), dtype=np.int64)
     bucket = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        for a in range(3):
-            cell[i, a] = int(math.floor(pos[i, a] * inv))
-        bucket[i] = _bucket(cell[i, 0], cell[i, 1], cell[i, 2], mask)
     start = np.zeros(table + 1, dtype=np.int64)
-    for i in range(n):
-        start[bucket[i] + 1] += 1
-    for t in range(table):
-        start[t + 1] += start[t]
-    fill = start[:-1].copy()
     items = np.empty(n, dtype=np.int64)
-    for i in range(n):  # stable: agents stay in index order within a bucket
-        items[fill[bucket[i]]] = i
-        fill[bucket[i]] += 1
+    _hash_cells(pos, inv, mask, cell, bucket, start, items)
     dist = np.empty(k)
     for i in range(n):
         m = 0
@@ -128,19 +138,7 @@ def _pairs_kernel(pos, rng, out):
     row = np.empty(n, dtype=np.int64)
     total = 0
     for b in range(n_batch):
-        for i in range(n):
-            for a in range(3):
-                cell[i, a] = int(math.floor(pos[b, i, a] * inv))
-            bucket[i] = _bucket(cell[i, 0], cell[i, 1], cell[i, 2], mask)
-        start[:] = 0
-        for i in range(n):
-            start[bucket[i] + 1] += 1
-        for t in range(table):
-            start[t + 1] += start[t]
-        put = start[:-1].copy()
-        for i in range(n):
-            items[put[bucket[i]]] = i
-            put[bucket[i]] += 1
+        _hash_cells(pos[b], inv, mask, cell, bucket, start, items)
         for i in range(n):
             m = 0
             for dx in range(-1, 2):

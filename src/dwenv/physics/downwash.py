@@ -141,6 +141,24 @@ def _build_grid(pos_b, cell, start, items, cell_of):
 
 
 @numba.njit(cache=True)
+def _columns(pos_b, start, items, cell_of):
+    """The column grid of one episode: about one UAV a column, at most 4 N columns.
+
+    Returns (x0, y0, nx, ny, cell, lowest z)."""
+    n = pos_b.shape[0]
+    zlo, xlo, xhi, ylo, yhi = pos_b[0, 2], pos_b[0, 0], pos_b[0, 0], pos_b[0, 1], pos_b[0, 1]
+    for j in range(n):
+        zlo = min(zlo, pos_b[j, 2])
+        xlo, xhi = min(xlo, pos_b[j, 0]), max(xhi, pos_b[j, 0])
+        ylo, yhi = min(ylo, pos_b[j, 1]), max(yhi, pos_b[j, 1])
+    cell = max(math.sqrt(max((xhi - xlo) * (yhi - ylo), 1e-12) / n), 0.05)
+    while (int((xhi - xlo) / cell) + 1) * (int((yhi - ylo) / cell) + 1) > 4 * n:
+        cell *= 1.5
+    x0, y0, nx, ny = _build_grid(pos_b, cell, start, items, cell_of)
+    return x0, y0, nx, ny, cell, zlo
+
+
+@numba.njit(cache=True)
 def _capsule_candidates(pos_b, i, hx, hy, depth_max, reach, x0, y0, nx, ny, cell, start,
                         items, cand):
     """UAVs whose horizontal position lies within ``reach`` of the segment from UAV i
@@ -210,17 +228,7 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
     order = np.empty(n_uav, dtype=np.int64)
     for b in range(n_batch):
         if grid:
-            zlo, xlo, xhi, ylo, yhi = pos[b, 0, 2], pos[b, 0, 0], pos[b, 0, 0], pos[b, 0, 1], \
-                pos[b, 0, 1]
-            for j in range(n_uav):
-                zlo = min(zlo, pos[b, j, 2])
-                xlo, xhi = min(xlo, pos[b, j, 0]), max(xhi, pos[b, j, 0])
-                ylo, yhi = min(ylo, pos[b, j, 1]), max(yhi, pos[b, j, 1])
-            # about one UAV a column, and at most 4 N columns
-            cell = max(math.sqrt(max((xhi - xlo) * (yhi - ylo), 1e-12) / n_uav), 0.05)
-            while (int((xhi - xlo) / cell) + 1) * (int((yhi - ylo) / cell) + 1) > 4 * n_uav:
-                cell *= 1.5
-            x0, y0, nx, ny = _build_grid(pos[b], cell, start, items, cell_of)
+            x0, y0, nx, ny, cell, zlo = _columns(pos[b], start, items, cell_of)
         for i in range(n_uav):
             t_i = thrust[b, i]
             if t_i <= 0.0:
@@ -379,16 +387,7 @@ def _jet_hits_kernel(pos, rot, hit_r2, tilt, use_grid, hits):
         nx = ny = 1
         cell = 1.0
         if use_grid:
-            zlo, xlo, xhi, ylo, yhi = pos[b, 0, 2], pos[b, 0, 0], pos[b, 0, 0], pos[b, 0, 1], \
-                pos[b, 0, 1]
-            for j in range(n_uav):
-                zlo = min(zlo, pos[b, j, 2])
-                xlo, xhi = min(xlo, pos[b, j, 0]), max(xhi, pos[b, j, 0])
-                ylo, yhi = min(ylo, pos[b, j, 1]), max(yhi, pos[b, j, 1])
-            cell = max(math.sqrt(max((xhi - xlo) * (yhi - ylo), 1e-12) / n_uav), 0.05)
-            while (int((xhi - xlo) / cell) + 1) * (int((yhi - ylo) / cell) + 1) > 4 * n_uav:
-                cell *= 1.5
-            x0, y0, nx, ny = _build_grid(pos[b], cell, start, items, cell_of)
+            x0, y0, nx, ny, cell, zlo = _columns(pos[b], start, items, cell_of)
         for i in range(n_uav):
             m = n_uav
             use_cand = False
