@@ -205,6 +205,7 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
     # paper laws (r_i + r_max at any depth). The peers' formulas search all pairs.
     grid = use_grid and (jet or force_model != FORCE_GPD and force_model != FORCE_OMNI)
     cand = np.empty(n_uav, dtype=np.int64)
+    mark = np.zeros(n_uav, dtype=np.bool_)  # the candidates of the current source
     start = np.zeros(4 * n_uav + 2, dtype=np.int64)
     items = np.empty(n_uav, dtype=np.int64)
     cell_of = np.empty(n_uav, dtype=np.int64)
@@ -255,7 +256,8 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
                 # d a_z <= (z_i - z_j) + rho sin(tilt). With rho <= reach(d) = ra + rb d
                 # that bounds d by D, and the UAVs within reach(D) of that segment are all
                 # the jet can touch. Tilted past the point where the bound fails (a_z <=
-                # rb sin(tilt)), the source searches all pairs.
+                # rb sin(tilt)), or where the capsule covers a quarter of the scene, the
+                # source searches all pairs.
                 if jet:
                     ra = r_max + k_sigma * origin[i] * r_i
                     rb = k_sigma
@@ -267,15 +269,21 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
                 s_tilt = math.sqrt(max(0.0, 1.0 - r22 * r22))
                 den = r22 - rb * s_tilt
                 if den > 1e-9:
-                    d_max = min(d_cut, ((pz - zlo) + ra * s_tilt) / den)
-                    if d_max < 0.0:
-                        d_max = 0.0
-                    m = _capsule_candidates(pos[b], i, r02, r12, d_max, ra + rb * d_max,
-                                            x0, y0, nx, ny, cell, start, items, cand)
-                    use_cand = True
-            for q in range(m):
-                j = cand[q] if use_cand else q
-                if j == i:
+                    d_max = max(min(d_cut, ((pz - zlo) + ra * s_tilt) / den), 0.0)
+                    reach_max = ra + rb * d_max
+                    # a capsule over a quarter of the scene saves less than it costs
+                    box = (d_max * abs(r02) + 2.0 * reach_max) * (
+                        d_max * abs(r12) + 2.0 * reach_max)
+                    if box < 0.25 * nx * ny * cell * cell:
+                        m = _capsule_candidates(pos[b], i, r02, r12, d_max, reach_max, x0, y0,
+                                                nx, ny, cell, start, items, cand)
+                        use_cand = True
+                        for q in range(m):
+                            mark[cand[q]] = True
+            # A plain range over j in index order (an index array instead would slow the
+            # all-pairs search by a quarter at N = 20); the grid's candidates are marked.
+            for j in range(n_uav):
+                if j == i or (use_cand and not mark[j]):
                     continue
                 ex = pos[b, j, 0] - px
                 ey = pos[b, j, 1] - py
@@ -348,6 +356,9 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
                         coef = 0.5 * (rho - r_i + r_j) / rho if rho > 0.0 else 0.0
                 _apply(lin, ang, rot, b, j, a, r02, r12, r22, dx, dy, rho, coef, r_j, torque,
                        vector_torque, sign, r00, r01, r10, r11, r20, r21)
+            if use_cand:
+                for q in range(m):
+                    mark[cand[q]] = False
             if n_hit == 0:
                 continue
             # stack rule: each jet reaches a UAV through the UAVs above it in the jet
