@@ -126,3 +126,18 @@ def test_table1_tuned_row(tmp_path, capsys):
     assert "orca (tuned, jet) cylinder  0.60  0.45" in capsys.readouterr().out
     rows = json.loads((tmp_path / "t" / "table1.json").read_text())["rows"]
     assert rows[-1]["planner"] == "orca (tuned, jet)" and rows[-1]["r_alpha"] == 0.6
+
+
+def test_committed_tuned_shapes_build_table1_rows():
+    from pathlib import Path
+
+    from dwenv.experiments.table1 import Table1Config, tuned_cell
+
+    files = sorted((Path(__file__).resolve().parents[1] / "sweeps" / "tuned").glob("*.json"))
+    assert len(files) == 4
+    for path in files:
+        label, cell = tuned_cell(Table1Config(), str(path))
+        saved = json.loads(path.read_text())
+        assert label["shape"] == "cylinder" and cell.config().h_alpha == pytest.approx(
+            saved["best"]["params"]["h_alpha"])
+        assert saved["best"]["heldout"]["episodes"] == 200
