@@ -193,13 +193,10 @@ def summarise(cfg: TuneConfig, study, out: Path, *, workers=None, address=None) 
 
     best = best_trial(study)
     params = dict(best.params)
-    cells = [cfg.cell(params, heldout=True)]
-    cells += [cfg.cell({**{k: v for k, v in params.items() if k.startswith("planner.")},
-                        "r_alpha": r, "h_alpha": h}, heldout=True, shape=shape)
-              for shape, r, h in PAPER_SHAPES]
-    # the paper's shapes fly with the planner's default parameters, not the tuned ones
-    cells[1:] = [Cell(c.policy, c.planner_rule, c.overrides, {}, c.episodes, c.seed)
-                 for c in cells[1:]]
+    # the paper's shapes fly with the base config and the planner's default parameters
+    cells = [cfg.cell(params, heldout=True)] + [
+        cfg.cell({"r_alpha": r, "h_alpha": h}, heldout=True, shape=shape)
+        for shape, r, h in PAPER_SHAPES]
     recs = run_cells(cells, out / "heldout", chunk=50, workers=workers, address=address,
                      progress=False)
     tuned = recs[0]
