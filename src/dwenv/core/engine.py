@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from dwenv.config import EnvConfig
-from dwenv.core.neighbors import GRID_FROM, knn_grid_batched, pairs_within
+from dwenv.core.neighbors import GRID_FROM, closest_within, pairs_within
 from dwenv.core.reward import default_reward
 from dwenv.core.state import EnvState, EpisodeStats
 from dwenv.physics import UAVState, jet_hits
@@ -73,17 +73,11 @@ def _min_separation(pos: np.ndarray) -> np.ndarray:
         return np.full(pos.shape[0], np.inf)
     if n < GRID_FROM:
         return _min_separation_all_pairs(pos)
-    # Every UAV's nearest neighbour within twice the typical spacing, through the grid:
-    # wherever one exists, the closest pair is among them; episodes with none search all
-    # pairs.
+    # The closest pair within twice the typical spacing, through the grid; episodes with
+    # no pair that close search all pairs.
     ext = np.maximum(pos.max(axis=1) - pos.min(axis=1), 1e-3)
     rng = max(0.05, 2.0 * float(np.max(np.prod(ext, axis=-1) / n)) ** (1.0 / 3.0))
-    idx = np.zeros(pos.shape[:2] + (1,), dtype=np.int64)
-    count = np.zeros(pos.shape[:2], dtype=np.int64)
-    knn_grid_batched(np.ascontiguousarray(pos, dtype=np.float64), 1, rng, 1.0, idx, count)
-    rel = np.take_along_axis(pos, idx, axis=1) - pos
-    d = np.sqrt(np.einsum("bnk,bnk->bn", rel, rel))
-    out = np.where(count > 0, d, np.inf).min(axis=1)
+    out = closest_within(pos, rng)
     far = np.flatnonzero(~np.isfinite(out))
     if far.size:
         out[far] = _min_separation_all_pairs(pos[far])

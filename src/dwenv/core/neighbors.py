@@ -1,47 +1,79 @@
-"""Neighbours through a hashed uniform grid (not all pairs): the k nearest within a range
+"""Neighbours through a uniform grid (not all pairs): the k nearest within a range
 (ORCA's neighbours, the observation's), and every pair within a range (collisions, the
 shape penalty, the smallest separation). Used from ``GRID_FROM`` UAVs on.
 
-Cells are cubes of side ``range``, so every neighbour within range lies in one of the 27
-cells around a UAV. Cells are hashed into a table of twice the number of UAVs and
-sorted by bucket (counting sort); a UAV checks only the UAVs of its 27 cells. The list
-keeps the ``k`` nearest with centre distance strictly below ``range``, nearest first;
-equal distances keep the lower index first, as RVO2's insertion keeps the earlier one.
+Cells are cubes of side at least ``range`` over the UAVs' bounding box (grown when the
+box would hold more than ``8 N`` cells), so every neighbour within range lies in one of
+the 27 cells around a UAV. UAVs are counting-sorted by cell, ``(x, y, z)`` row-major, and
+their positions copied in that order: the three cells of a vertical run are one
+contiguous slice, so a UAV scans 9 slices. The list keeps the ``k`` nearest with centre
+distance strictly below ``range``, nearest first; equal distances keep the lower index
+first, as RVO2's insertion keeps the earlier one. That order is a total order on
+``(distance, index)``, so the result does not depend on the order cells are visited in.
 """
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 
-
-@numba.njit(cache=True, inline="always")
-def _bucket(cx, cy, cz, mask):
-    h = (cx * 73856093) ^ (cy * 19349663) ^ (cz * 83492791)
-    return h & mask
+from dwenv.physics._sort import sort_head
 
 
 @numba.njit(cache=True)
-def _hash_cells(pos, inv, mask, cell, bucket, start, items):
-    """Cubic cells of side ``1 / inv`` for ``pos (N, 3)``, hashed into ``mask + 1``
-    buckets and sorted by bucket (counting sort): ``items[start[t]:start[t + 1]]`` are
-    bucket t's UAVs, in index order."""
+def _build_cells(pos, rng, order, spos):
+    """Sort ``pos (N, 3)`` into cubic cells of side >= ``rng``.
+
+    Fills ``order`` (UAV indices by cell, index order within a cell) and ``spos`` (their
+    positions in that order). Returns ``(start, lo, side, nx, ny, nz, cell)``:
+    ``order[start[c]:start[c + 1]]`` are cell c's UAVs, ``cell[i]`` UAV i's cell
+    ``(ix, iy, iz)``."""
     n = pos.shape[0]
+    lo = np.empty(3)
+    ext = np.empty(3)
+    for a in range(3):
+        lo[a] = pos[0, a]
+        hi = pos[0, a]
+        for i in range(n):
+            lo[a] = min(lo[a], pos[i, a])
+            hi = max(hi, pos[i, a])
+        ext[a] = hi - lo[a]
+    side = rng
+    while True:
+        nx = int(ext[0] / side) + 1
+        ny = int(ext[1] / side) + 1
+        nz = int(ext[2] / side) + 1
+        if nx * ny * nz <= 8 * n + 64:
+            break
+        side *= 1.25
+    cell = np.empty((n, 3), dtype=np.int64)
+    start = np.zeros(nx * ny * nz + 1, dtype=np.int64)
+    dims = (nx, ny, nz)
     for i in range(n):
         for a in range(3):
-            cell[i, a] = int(math.floor(pos[i, a] * inv))
-        bucket[i] = _bucket(cell[i, 0], cell[i, 1], cell[i, 2], mask)
-    start[:] = 0
-    for i in range(n):
-        start[bucket[i] + 1] += 1
-    for t in range(mask + 1):
-        start[t + 1] += start[t]
+            cell[i, a] = min(int((pos[i, a] - lo[a]) / side), dims[a] - 1)
+        start[(cell[i, 0] * ny + cell[i, 1]) * nz + cell[i, 2] + 1] += 1
+    for c in range(nx * ny * nz):
+        start[c + 1] += start[c]
     fill = start[:-1].copy()
-    for i in range(n):  # stable: agents stay in index order within a bucket
-        items[fill[bucket[i]]] = i
-        fill[bucket[i]] += 1
+    for i in range(n):  # stable: UAVs stay in index order within a cell
+        c = (cell[i, 0] * ny + cell[i, 1]) * nz + cell[i, 2]
+        order[fill[c]] = i
+        spos[fill[c], 0] = pos[i, 0]
+        spos[fill[c], 1] = pos[i, 1]
+        spos[fill[c], 2] = pos[i, 2]
+        fill[c] += 1
+    return start, side, nx, ny, nz, cell
+
+
+@numba.njit(cache=True, inline="always")
+def _window(cell, i, nx, ny, nz):
+    """The cells around UAV i's, clipped to the grid: ``(x0, x1, y0, y1, z0, z1)``, ranges
+    of columns and of heights (end excluded); column ``(x, y)``'s heights ``z0..z1`` are
+    the slice ``start[(x ny + y) nz + z0]:start[(x ny + y) nz + z1]`` of the sorted UAVs."""
+    cx, cy, cz = cell[i, 0], cell[i, 1], cell[i, 2]
+    return (max(cx - 1, 0), min(cx + 2, nx), max(cy - 1, 0), min(cy + 2, ny), max(cz - 1, 0),
+            min(cz + 2, nz))
 
 
 @numba.njit(cache=True)
@@ -51,47 +83,40 @@ def knn_grid(pos, k, rng, idx, count):
     if k == 0 or n < 2:
         count[:] = 0
         return
-    inv = 1.0 / rng
     rng2 = rng * rng
-    table = 1
-    while table < 2 * n:
-        table *= 2
-    mask = table - 1
-    cell = np.empty((n, 3), dtype=np.int64)
-    bucket = np.empty(n, dtype=np.int64)
-    start = np.zeros(table + 1, dtype=np.int64)
-    items = np.empty(n, dtype=np.int64)
-    _hash_cells(pos, inv, mask, cell, bucket, start, items)
+    order = np.empty(n, dtype=np.int64)
+    spos = np.empty((n, 3))
+    start, _, nx, ny, nz, cell = _build_cells(pos, rng, order, spos)
     dist = np.empty(k)
     for i in range(n):
         m = 0
-        for dx in range(-1, 2):
-            for dy in range(-1, 2):
-                for dz in range(-1, 2):
-                    cx, cy, cz = cell[i, 0] + dx, cell[i, 1] + dy, cell[i, 2] + dz
-                    bk = _bucket(cx, cy, cz, mask)
-                    for s in range(start[bk], start[bk + 1]):
-                        j = items[s]
-                        if j == i or cell[j, 0] != cx or cell[j, 1] != cy or cell[j, 2] != cz:
-                            continue
-                        ex = pos[j, 0] - pos[i, 0]
-                        ey = pos[j, 1] - pos[i, 1]
-                        ez = pos[j, 2] - pos[i, 2]
-                        d2 = ex * ex + ey * ey + ez * ez
-                        if d2 >= rng2 or (m == k and (d2 > dist[k - 1] or (
-                                d2 == dist[k - 1] and j > idx[i, k - 1]))):
-                            continue
-                        slot = m if m < k else k - 1
-                        if m < k:
-                            m += 1
-                        # insertion: shift back while strictly nearer (or equal, lower index)
-                        while slot > 0 and (d2 < dist[slot - 1] or (
-                                d2 == dist[slot - 1] and j < idx[i, slot - 1])):
-                            dist[slot] = dist[slot - 1]
-                            idx[i, slot] = idx[i, slot - 1]
-                            slot -= 1
-                        dist[slot] = d2
-                        idx[i, slot] = j
+        px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
+        x0, x1, y0, y1, z0, z1 = _window(cell, i, nx, ny, nz)
+        for cx in range(x0, x1):
+            for cy in range(y0, y1):
+                col = (cx * ny + cy) * nz
+                for s in range(start[col + z0], start[col + z1]):
+                    ex = spos[s, 0] - px
+                    ey = spos[s, 1] - py
+                    ez = spos[s, 2] - pz
+                    d2 = ex * ex + ey * ey + ez * ez
+                    if d2 >= rng2:
+                        continue
+                    j = order[s]
+                    if j == i or (m == k and (d2 > dist[k - 1] or (
+                            d2 == dist[k - 1] and j > idx[i, k - 1]))):
+                        continue
+                    slot = m if m < k else k - 1
+                    if m < k:
+                        m += 1
+                    # insertion: shift back while strictly nearer (or equal, lower index)
+                    while slot > 0 and (d2 < dist[slot - 1] or (
+                            d2 == dist[slot - 1] and j < idx[i, slot - 1])):
+                        dist[slot] = dist[slot - 1]
+                        idx[i, slot] = idx[i, slot - 1]
+                        slot -= 1
+                    dist[slot] = d2
+                    idx[i, slot] = j
         count[i] = m
 
 
@@ -121,43 +146,106 @@ def knn_grid_batched(pos, k, rng, z_scale, idx, count):
 
 
 @numba.njit(cache=True)
+def _observed_kernel(pos, k, rng, z_scale, sensing2, idx, valid):
+    """:func:`knn_grid_batched`, then each slot's validity: filled and within the sensing
+    range by the true (unscaled) distance; invalid slots get index 0."""
+    count = np.zeros((pos.shape[0], pos.shape[1]), dtype=np.int64)
+    knn_grid_batched(pos, k, rng, z_scale, idx, count)
+    for b in range(pos.shape[0]):
+        for i in range(pos.shape[1]):
+            for q in range(k):
+                ok = False
+                if q < count[b, i]:
+                    j = idx[b, i, q]
+                    ex = pos[b, j, 0] - pos[b, i, 0]
+                    ey = pos[b, j, 1] - pos[b, i, 1]
+                    ez = pos[b, j, 2] - pos[b, i, 2]
+                    ok = ex * ex + ey * ey + ez * ez < sensing2
+                valid[b, i, q] = ok
+                if not ok:
+                    idx[b, i, q] = 0
+
+
+def observed_neighbors(pos: np.ndarray, k: int, sensing_range: float, z_scale: float):
+    """The ``k`` nearest others of every UAV of ``pos (B, N, 3)``, ranked with vertical
+    offsets multiplied by ``z_scale``, and which of them lie within ``sensing_range``
+    (3D distance): ``(idx (B, N, k), valid (B, N, k))``, index 0 where not valid.
+
+    A UAV within the sensing range lies within ``range * max(1, z_scale)`` in the scaled
+    coordinates, so the k nearest within that scaled range hold every valid neighbour."""
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    idx = np.zeros(pos.shape[:2] + (k,), dtype=np.int64)
+    valid = np.zeros(pos.shape[:2] + (k,), dtype=np.bool_)
+    _observed_kernel(pos, k, float(sensing_range * max(1.0, z_scale)), float(z_scale),
+                     float(sensing_range) ** 2, idx, valid)
+    return idx, valid
+
+
+@numba.njit(cache=True)
+def _closest_kernel(pos, rng, out):
+    """``out[b]``: the smallest squared centre distance below ``rng**2`` in episode b,
+    ``inf`` where no pair is that close."""
+    n = pos.shape[1]
+    rng2 = rng * rng
+    order = np.empty(n, dtype=np.int64)
+    spos = np.empty((n, 3))
+    for b in range(pos.shape[0]):
+        best = np.inf
+        start, _, nx, ny, nz, cell = _build_cells(pos[b], rng, order, spos)
+        for i in range(n):
+            px, py, pz = pos[b, i, 0], pos[b, i, 1], pos[b, i, 2]
+            x0, x1, y0, y1, z0, z1 = _window(cell, i, nx, ny, nz)
+            for cx in range(x0, x1):
+                for cy in range(y0, y1):
+                    col = (cx * ny + cy) * nz
+                    for s in range(start[col + z0], start[col + z1]):
+                        if order[s] == i:
+                            continue
+                        ex = spos[s, 0] - px
+                        ey = spos[s, 1] - py
+                        ez = spos[s, 2] - pz
+                        d2 = ex * ex + ey * ey + ez * ez
+                        if d2 < rng2 and d2 < best:
+                            best = d2
+        out[b] = best
+
+
+def closest_within(pos: np.ndarray, rng: float) -> np.ndarray:
+    """``(B,)`` smallest centre distance between two UAVs of each episode of
+    ``pos (B, N, 3)`` where it is below ``rng``; ``inf`` where no pair is that close."""
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    out = np.empty(pos.shape[0])
+    _closest_kernel(pos, float(rng), out)
+    return np.sqrt(out)
+
+
+@numba.njit(cache=True)
 def _pairs_kernel(pos, rng, out):
     """Pairs (b, i, j), i < j, with centre distance strictly below ``rng``, in (b, i, j)
     order, written to ``out`` while it has room. Returns their number."""
     n_batch, n = pos.shape[0], pos.shape[1]
-    inv = 1.0 / rng
     rng2 = rng * rng
-    table = 1
-    while table < 2 * n:
-        table *= 2
-    mask = table - 1
-    cell = np.empty((n, 3), dtype=np.int64)
-    bucket = np.empty(n, dtype=np.int64)
-    start = np.zeros(table + 1, dtype=np.int64)
-    items = np.empty(n, dtype=np.int64)
+    order = np.empty(n, dtype=np.int64)
+    spos = np.empty((n, 3))
     row = np.empty(n, dtype=np.int64)
     total = 0
     for b in range(n_batch):
-        _hash_cells(pos[b], inv, mask, cell, bucket, start, items)
+        start, _, nx, ny, nz, cell = _build_cells(pos[b], rng, order, spos)
         for i in range(n):
             m = 0
-            for dx in range(-1, 2):
-                for dy in range(-1, 2):
-                    for dz in range(-1, 2):
-                        cx, cy, cz = cell[i, 0] + dx, cell[i, 1] + dy, cell[i, 2] + dz
-                        bk = _bucket(cx, cy, cz, mask)
-                        for s in range(start[bk], start[bk + 1]):
-                            j = items[s]
-                            if j <= i or cell[j, 0] != cx or cell[j, 1] != cy or \
-                                    cell[j, 2] != cz:
-                                continue
-                            ex = pos[b, j, 0] - pos[b, i, 0]
-                            ey = pos[b, j, 1] - pos[b, i, 1]
-                            ez = pos[b, j, 2] - pos[b, i, 2]
-                            if ex * ex + ey * ey + ez * ez < rng2:
-                                row[m] = j
-                                m += 1
-            row[:m].sort()
+            px, py, pz = pos[b, i, 0], pos[b, i, 1], pos[b, i, 2]
+            x0, x1, y0, y1, z0, z1 = _window(cell, i, nx, ny, nz)
+            for cx in range(x0, x1):
+                for cy in range(y0, y1):
+                    col = (cx * ny + cy) * nz
+                    for s in range(start[col + z0], start[col + z1]):
+                        ex = spos[s, 0] - px
+                        ey = spos[s, 1] - py
+                        ez = spos[s, 2] - pz
+                        if ex * ex + ey * ey + ez * ez < rng2 and order[s] > i:
+                            row[m] = order[s]
+                            m += 1
+            sort_head(row, m)
             for q in range(min(m, out.shape[0] - total)):
                 out[total + q, 0] = b
                 out[total + q, 1] = i

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from dwenv.config import EnvConfig
@@ -14,6 +15,9 @@ NEIGHBOR_FEATURES = ("rel_x", "rel_y", "rel_z", "rel_vx", "rel_vy", "rel_vz", "i
                      "valid")
 STATE_FEATURES = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "goal_x", "goal_y",
                   "goal_z", "dw_x", "dw_y", "dw_z")
+
+# _observe_kernel writes this layout by position
+assert len(SELF_FEATURES) == 12 and len(NEIGHBOR_FEATURES) == 8
 
 
 def obs_dim(config: EnvConfig) -> int:
@@ -65,27 +69,13 @@ def nearest_neighbors(pos: np.ndarray, k: int, sensing_range: float,
 
 
 def _nearest_neighbors_grid(pos, k, sensing_range, vertical_scale):
-    """:func:`nearest_neighbors` through the grid, for large N.
+    """:func:`nearest_neighbors` through the grid, for large N: the same neighbours in the
+    same order as the all-pairs search (equal distances aside); slots past them, and
+    UAVs outside the sensing range, are invalid (index 0), which the observation zeroes."""
+    from dwenv.core.neighbors import observed_neighbors
 
-    Ranking by ``d2 + (s^2 - 1) dz^2`` is ranking by distance in coordinates whose heights
-    are scaled by s. A UAV within sensing range lies within ``range * max(1, s)`` there,
-    so the k nearest within that scaled range hold every valid neighbour, in the same
-    order as the all-pairs search (equal distances aside); slots past them, and UAVs
-    outside the sensing range, are invalid (index 0), which the observation zeroes.
-    """
-    from dwenv.core.neighbors import knn_grid_batched
-
-    b, n, _ = pos.shape
-    idx = np.zeros((b, n, k), dtype=np.int64)
-    count = np.zeros((b, n), dtype=np.int64)
-    knn_grid_batched(np.ascontiguousarray(pos, dtype=np.float64), k,
-                     float(sensing_range * max(1.0, vertical_scale)), float(vertical_scale),
-                     idx, count)
-    filled = np.arange(k)[None, None, :] < count[..., None]
-    bi = np.arange(b)[:, None, None]
-    rel = pos[bi, idx] - pos[:, :, None]
-    valid = filled & (np.einsum("bnkc,bnkc->bnk", rel, rel) < sensing_range**2)
-    return np.where(valid, idx, 0).astype(np.intp), valid
+    idx, valid = observed_neighbors(pos, k, sensing_range, vertical_scale)
+    return idx.astype(np.intp, copy=False), valid
 
 
 def neighbor_vertical_scale(config: EnvConfig) -> float:
@@ -98,23 +88,48 @@ def neighbor_vertical_scale(config: EnvConfig) -> float:
     return col.r_alpha / col.half_height
 
 
+@numba.njit(cache=True)
+def _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, in_jet, out):
+    """Fill ``out (B, N, obs_dim)`` float32: the own block, then per neighbour slot its
+    offset, relative velocity, whether this UAV lies in its jet and 1, each times the
+    slot's validity (computed in float64, then rounded, as numpy would)."""
+    n_batch, n, k = idx.shape
+    for b in range(n_batch):
+        for i in range(n):
+            o = out[b, i]
+            for a in range(3):
+                o[a] = vel[b, i, a]
+                o[3 + a] = goal[b, i, a] - pos[b, i, a]
+                o[8 + a] = dw_lin[b, i, a]
+            o[6] = att[b, i, 0]
+            o[7] = att[b, i, 1]
+            o[11] = pos[b, i, 2]
+            for q in range(k):
+                j = idx[b, i, q]
+                w = 1.0 if valid[b, i, q] else 0.0
+                c = 12 + 8 * q
+                for a in range(3):
+                    o[c + a] = (pos[b, j, a] - pos[b, i, a]) * w
+                    o[c + 3 + a] = (vel[b, j, a] - vel[b, i, a]) * w
+                o[c + 6] = (1.0 if in_jet[b, j, i] else 0.0) * w
+                o[c + 7] = w
+
+
 def observe(config: EnvConfig, state: EnvState) -> np.ndarray:
     """``(B, N, obs_dim)`` float32 observations, features in the order documented above."""
-    pos, vel = state.uav.pos, state.uav.vel
+    pos = state.uav.pos
     b, n, _ = pos.shape
-    own = np.concatenate([vel, state.goal - pos, state.uav.att, state.dw_lin, pos[..., 2:3]],
-                         axis=-1)
     k = config.n_neighbors
     if k == 0:
-        return own.astype(np.float32)
-    idx, valid = nearest_neighbors(pos, k, config.sensing_range, neighbor_vertical_scale(config))
-    bi = np.arange(b)[:, None, None]
-    ni = np.arange(n)[None, :, None]
-    in_its_jet = state.in_jet[bi, idx, ni]  # UAV i lies in neighbour idx's jet
-    feats = np.concatenate([pos[bi, idx] - pos[:, :, None], vel[bi, idx] - vel[:, :, None],
-                            in_its_jet[..., None], np.ones((b, n, k, 1))], axis=-1)
-    feats *= valid[..., None]
-    return np.concatenate([own, feats.reshape(b, n, -1)], axis=-1).astype(np.float32)
+        idx = np.zeros((b, n, 0), dtype=np.intp)
+        valid = np.zeros((b, n, 0), dtype=bool)
+    else:
+        idx, valid = nearest_neighbors(pos, k, config.sensing_range,
+                                       neighbor_vertical_scale(config))
+    out = np.empty((b, n, obs_dim(config)), dtype=np.float32)
+    _observe_kernel(pos, state.uav.vel, state.goal, state.uav.att, state.dw_lin, idx, valid,
+                    state.in_jet, out)
+    return out
 
 
 def global_state(state: EnvState) -> np.ndarray:

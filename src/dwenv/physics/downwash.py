@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
+from dwenv.physics._sort import sort_head
 from dwenv.physics.jet import (
     _GL_W,
     _GL_X,
@@ -187,7 +188,7 @@ def _capsule_candidates(pos_b, i, hx, hy, depth_max, reach, x0, y0, nx, ny, cell
                 if ddx * ddx + ddy * ddy <= r * r:
                     cand[m] = j
                     m += 1
-    cand[:m].sort()  # the all-pairs order: forces and the stack rule sum the same way
+    sort_head(cand, m)  # the all-pairs order: forces and the stack rule sum the same way
     return m
 
 
@@ -205,7 +206,6 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
     # paper laws (r_i + r_max at any depth). The peers' formulas search all pairs.
     grid = use_grid and (jet or force_model != FORCE_GPD and force_model != FORCE_OMNI)
     cand = np.empty(n_uav, dtype=np.int64)
-    mark = np.zeros(n_uav, dtype=np.bool_)  # the candidates of the current source
     start = np.zeros(4 * n_uav + 2, dtype=np.int64)
     items = np.empty(n_uav, dtype=np.int64)
     cell_of = np.empty(n_uav, dtype=np.int64)
@@ -278,12 +278,20 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
                         m = _capsule_candidates(pos[b], i, r02, r12, d_max, reach_max, x0, y0,
                                                 nx, ny, cell, start, items, cand)
                         use_cand = True
-                        for q in range(m):
-                            mark[cand[q]] = True
-            # A plain range over j in index order (an index array instead would slow the
-            # all-pairs search by a quarter at N = 20); the grid's candidates are marked.
-            for j in range(n_uav):
-                if j == i or (use_cand and not mark[j]):
+            # j in index order: every UAV, or the grid's candidates (sorted by index)
+            q = -1
+            j = -1
+            while True:
+                if use_cand:
+                    q += 1
+                    if q >= m:
+                        break
+                    j = cand[q]
+                else:
+                    j += 1
+                    if j >= n_uav:
+                        break
+                if j == i:
                     continue
                 ex = pos[b, j, 0] - px
                 ey = pos[b, j, 1] - py
@@ -356,9 +364,6 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
                         coef = 0.5 * (rho - r_i + r_j) / rho if rho > 0.0 else 0.0
                 _apply(lin, ang, rot, b, j, a, r02, r12, r22, dx, dy, rho, coef, r_j, torque,
                        vector_torque, sign, r00, r01, r10, r11, r20, r21)
-            if use_cand:
-                for q in range(m):
-                    mark[cand[q]] = False
             if n_hit == 0:
                 continue
             # stack rule: each jet reaches a UAV through the UAVs above it in the jet
