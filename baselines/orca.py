@@ -184,14 +184,15 @@ class OrcaPolicy:
 
         p = self.params
         pos, vel = state.uav.pos, state.uav.vel
-        pref = preferred_velocity(pos, state.goal, config.v_max, config.dt, p.approach_gain)
+        pref = preferred_velocity(pos, state.goal, config.v_max, config.action_dt,
+                                  p.approach_gain)
         basis = vel
         if p.velocity_source == "planned":
             if self._planned is None or self._planned.shape != vel.shape:
                 self._planned = vel.copy()
             basis = self._planned
         tau = self.tau(config)
-        overlap_dt = tau if p.overlap_horizon == "tau" else config.dt
+        overlap_dt = tau if p.overlap_horizon == "tau" else config.action_dt
         column = config.jet_column if p.jet_column else None
         new, feasible = orca_velocities(pos, basis, pref, config.interaction, config.v_max,
                                         tau, overlap_dt, p.neighbor_dist, p.max_neighbors,

@@ -107,8 +107,15 @@ class EnvConfig:
             the vehicle. One given explicitly must have the vehicle's ``r_uav``.
         quad: The quadrotor dynamics (or a dict of its fields). ``None`` (default):
             ``QuadrotorParams.for_vehicle``.
-        dt: Control step, s.
+        dt: Control step, s: collisions, arrivals, rewards and statistics are checked
+            once per control step.
         substeps: Physics substeps per control step.
+        action_repeat: Control steps per env step: the policy acts once every
+            ``action_repeat * dt`` seconds and its action is held in between (as
+            gym-pybullet-drones and PyFlyt act at 30-48 Hz over a faster physics step).
+            Rewards are summed over the repeated control steps and events merged; an
+            episode that ends inside them stops there. Every planner acts at this rate
+            too. 1 (default): the policy acts every ``dt``, at 100 Hz.
         max_time: Episode time limit, s; reaching it truncates the episode.
         v_max: Largest speed, m/s: scales velocity actions, feeds the planners.
         a_max: Largest commanded acceleration, m/s^2: scales acceleration actions.
@@ -149,6 +156,7 @@ class EnvConfig:
     quad: QuadrotorParams | None = None
     dt: float = 0.01
     substeps: int = 1
+    action_repeat: int = 1
     max_time: float = 20.0
     v_max: float = 1.5
     a_max: float = 5.0
@@ -188,7 +196,8 @@ class EnvConfig:
         Shape(self.shape, self.r_alpha, self.h_alpha)  # validates shape kind
         for name in ("downwash", "terminate_on_collision", "render_shapes"):
             check_bool(own, name, getattr(self, name))
-        for name, lo in (("substeps", 1), ("n_neighbors", 0), ("render_trail", 0)):
+        for name, lo in (("substeps", 1), ("action_repeat", 1), ("n_neighbors", 0),
+                         ("render_trail", 0)):
             check_int(own, name, getattr(self, name), lo)
         check_choice(own, "action_type", self.action_type, ACTION_TYPES)
         check_choice(own, "neighbor_metric", self.neighbor_metric, NEIGHBOR_METRICS)
@@ -314,4 +323,10 @@ class EnvConfig:
 
     @property
     def max_steps(self) -> int:
+        """Control steps (of ``dt``) before the time limit truncates an episode."""
         return int(math.ceil(self.max_time / self.dt - 1e-9))
+
+    @property
+    def action_dt(self) -> float:
+        """Seconds between two policy actions, ``action_repeat * dt``."""
+        return self.action_repeat * self.dt

@@ -66,7 +66,8 @@ class DownwashParallelEnv(ParallelEnv):
             if not (isinstance(max_cycles, int) and not isinstance(max_cycles, bool)
                     and max_cycles >= 1):
                 raise ValueError(f"max_cycles = {max_cycles!r}: must be an integer >= 1")
-            dt = kwargs.get("dt", config.dt if config is not None else EnvConfig().dt)
+            base = config if config is not None else EnvConfig()
+            dt = kwargs.get("dt", base.dt) * kwargs.get("action_repeat", base.action_repeat)
             kwargs["max_time"] = max_cycles * dt
         if config is None:
             config = EnvConfig.from_kwargs(**kwargs)

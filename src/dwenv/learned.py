@@ -9,6 +9,7 @@ import numpy as np
 from dwenv.core.observation import observe
 from dwenv.residual import ResidualSpec, augment, combine
 from dwenv.shapes import Shape
+from dwenv.validation import check_int
 
 
 def training_args(model_path) -> dict | None:
@@ -49,6 +50,15 @@ OBSERVATION_FIELDS = ("n_neighbors", "neighbor_metric")
 """EnvConfig fields that shape what a model observes; a saved model keeps its own."""
 
 
+def trained_action_repeat(args: dict | None) -> int:
+    """The control steps per action a model was trained with (1 for models trained before
+    the field existed): ``action_repeat`` of its training arguments or of their ``env``."""
+    if not args:
+        return 1
+    env = args.get("env") or {}
+    return int(env.get("action_repeat", args.get("action_repeat", 1)))
+
+
 def observation_options(args: dict | None) -> dict:
     """The observation settings a model was trained with (``OBSERVATION_FIELDS`` found in
     its training arguments)."""
@@ -68,10 +78,17 @@ class SB3Policy:
         observation: EnvConfig overrides for what the model observes (``n_neighbors``,
             ``neighbor_metric``): the model sees the episode as it was trained to, whatever
             the evaluation config says. For a path, taken from the training arguments.
+        action_repeat: The control steps the model holds each action for, its own
+            control rate (``EnvConfig.action_repeat`` of its training). Under a config
+            with a faster rate the policy holds its action for the difference, so it acts
+            as it was trained to; it must be a multiple of the config's. For a path,
+            taken from the training arguments (1 where they do not say); for a model
+            object, ``None`` acts at the config's rate.
     """
 
     def __init__(self, model, deterministic: bool = True,
-                 residual: ResidualSpec | None = None, observation: dict | None = None):
+                 residual: ResidualSpec | None = None, observation: dict | None = None,
+                 action_repeat: int | None = None):
         import torch
 
         # One thread: a small MLP's inference is faster so on 2-vCPU machines, and
@@ -90,12 +107,18 @@ class SB3Policy:
                 residual = residual_spec(args)
             if observation is None:
                 observation = observation_options(args)
+            if action_repeat is None:
+                action_repeat = trained_action_repeat(args)
             model = PPO.load(path, device="cpu")
         unknown = set(observation or {}) - set(OBSERVATION_FIELDS)
         if unknown:
             raise ValueError(f"SB3Policy observation = {observation!r}: only "
                              f"{OBSERVATION_FIELDS} may be set")
         self.observation = dict(observation or {})
+        if action_repeat is not None:
+            check_int("SB3Policy", "action_repeat", action_repeat, 1)
+        self.action_repeat = action_repeat
+        self._held = None  # the last action, held between the model's decisions
         self.model = model
         self.deterministic = deterministic
         self.residual = residual
@@ -112,18 +135,42 @@ class SB3Policy:
             self._for = (config, obs, base)
         return self._for[1], self._for[2]
 
+    def _actor_dim(self) -> int:
+        """Features the actor reads: all of them, or, with a centralised critic
+        (:mod:`dwenv.mappo`), the leading block before the critic's."""
+        policy = getattr(self.model, "policy", None)
+        return getattr(policy, "actor_dim", self.model.observation_space.shape[0])
+
     def reset(self, config, state) -> None:
-        expected = self.model.observation_space.shape
+        expected = (self._actor_dim(),)
         got = (observe(self._configs(config)[0], state).shape[-1]
                + (3 if self._base is not None else 0),)
         if expected != got:
             raise ValueError(f"the model observes {expected} features but this config gives "
                              f"{got}: n_neighbors and the residual must match the training "
                              "config")
+        if self.action_repeat is not None and self.action_repeat % config.action_repeat:
+            raise ValueError(f"the model acts every {self.action_repeat} control steps, which "
+                             f"is not a multiple of this config's action_repeat = "
+                             f"{config.action_repeat}")
+        self._held = None
         if self._base is not None:
             self._base.reset(self._configs(config)[1], state)
 
     def act(self, config, state) -> np.ndarray:
+        """Normalised actions; between the model's decisions (episodes whose control
+        step count is not a multiple of its ``action_repeat``) the held ones."""
+        new = state.steps % (self.action_repeat or config.action_repeat) == 0
+        held = self._held
+        if held is not None and held.shape[:2] == state.uav.pos.shape[:2] and not new.any():
+            return held
+        fresh = self._decide(config, state)
+        if held is not None and held.shape == fresh.shape and not new.all():
+            fresh = np.where(new[:, None, None], fresh, held)
+        self._held = fresh
+        return fresh
+
+    def _decide(self, config, state) -> np.ndarray:
         obs_config, base_config = self._configs(config)
         obs = observe(obs_config, state)
         base = None
@@ -131,6 +178,10 @@ class SB3Policy:
             base = self._base.act(base_config, state)
             obs = augment(obs, base)
         b, n, d = obs.shape
+        full = self.model.observation_space.shape[0]
+        if full > d:  # a centralised critic's block: zeros, which the actor never reads
+            obs = np.concatenate([obs, np.zeros((b, n, full - d), dtype=obs.dtype)], axis=-1)
+            d = full
         act, _ = self.model.predict(obs.reshape(b * n, d), deterministic=self.deterministic)
         act = np.asarray(act, dtype=np.float64).reshape(b, n, 3)
         if base is not None:

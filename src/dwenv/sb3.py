@@ -28,6 +28,7 @@ except ModuleNotFoundError as exc:  # the core install has no SB3
 
 from dwenv.config import EnvConfig
 from dwenv.core import engine
+from dwenv.core.critic import critic_dim, critic_features
 from dwenv.core.observation import obs_dim, observe
 from dwenv.core.reward import default_reward
 from dwenv.residual import ResidualSpec, augment, combine
@@ -64,10 +65,13 @@ class DownwashVecEnv(VecEnv):
         reward_fn: Reward function (default: :func:`dwenv.core.reward.default_reward`).
         residual: Train a correction on top of this planner (observations gain the
             planner's 3 action components), or ``None`` for plain actions.
+        critic: Append each slot's centralised-critic block (:mod:`dwenv.core.critic`)
+            to its observation, for :class:`dwenv.mappo.CentralCriticPolicy`; the first
+            ``actor_dim`` features stay the actor's observation.
     """
 
     def __init__(self, config: EnvConfig | None = None, n_envs: int = 8, reward_fn=None,
-                 residual: ResidualSpec | None = None, **kwargs):
+                 residual: ResidualSpec | None = None, critic: bool = False, **kwargs):
         if config is None:
             config = EnvConfig.from_kwargs(**kwargs)
         elif kwargs:
@@ -82,8 +86,12 @@ class DownwashVecEnv(VecEnv):
         self.residual = residual
         self._base = residual.make_base() if residual is not None else None
         self._base_act = None
-        extra = 3 if residual is not None else 0
-        obs_space = spaces.Box(-np.inf, np.inf, (obs_dim(config) + extra,), np.float32)
+        if not isinstance(critic, bool):
+            raise ValueError(f"critic = {critic!r}: must be True or False")
+        self.critic = critic
+        self.actor_dim = obs_dim(config) + (3 if residual is not None else 0)
+        full = self.actor_dim + (critic_dim(config) if critic else 0)
+        obs_space = spaces.Box(-np.inf, np.inf, (full,), np.float32)
         act_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
         super().__init__(n_envs * self.n_uavs, obs_space, act_space)
         self._rngs: list[np.random.Generator] | None = None
@@ -132,7 +140,7 @@ class DownwashVecEnv(VecEnv):
             elapsed = round(time.time() - self._t0, 6)
             for e in ended:
                 trunc = bool(events.truncated[e])
-                length = int(self._state.steps[e])
+                length = -(-int(self._state.steps[e]) // self.config.action_repeat)  # env steps
                 summary = engine.episode_summary(self.config, self._state, int(e))
                 for i in range(n):
                     infos[e * n + i] = {
@@ -153,10 +161,12 @@ class DownwashVecEnv(VecEnv):
     def _observe(self) -> np.ndarray:
         """``(B, N, D)`` observations; with a residual, the planner's action appended."""
         obs = observe(self.config, self._state)
-        if self._base is None:
-            return obs
-        self._base_act = self._base.act(self.config, self._state)
-        return augment(obs, self._base_act)
+        if self._base is not None:
+            self._base_act = self._base.act(self.config, self._state)
+            obs = augment(obs, self._base_act)
+        if self.critic:
+            obs = np.concatenate([obs, critic_features(self.config, self._state)], axis=-1)
+        return obs
 
     def _flat(self, obs: np.ndarray) -> np.ndarray:
         return obs.reshape(self.num_envs, -1)

@@ -47,7 +47,9 @@ from dwenv.overrides import (  # noqa: E402
 from dwenv.provenance import dumps, provenance, write_json  # noqa: E402
 from dwenv.residual import ResidualSpec  # noqa: E402
 from dwenv.sb3 import DownwashVecEnv  # noqa: E402
-from dwenv.validation import check_int  # noqa: E402
+from dwenv.validation import check_choice, check_int  # noqa: E402
+
+CRITICS = ("shared", "central")
 
 
 @dataclass
@@ -76,6 +78,10 @@ class TrainArgs:
     """neighbours each UAV observes"""
     neighbor_metric: str = "euclidean"
     """how the observed neighbours are ranked: euclidean or jet (docs/ENV.md)"""
+    action_repeat: int = 5
+    """control steps (of dt = 0.01 s) the policy holds each action for: 5 acts at 20 Hz,
+    so the discount's horizon 1 / (1 - gamma) = 100 actions spans 5 s (1 s at 100 Hz,
+    where plain PPO did not learn the 4-UAV swap; docs/RL.md)"""
     terminate_on_collision: bool = False
     """end training episodes at the first collision (held-out evaluations always do):
     off by default, so one pair's collision does not cut every UAV's episode short"""
@@ -83,6 +89,10 @@ class TrainArgs:
     """train a correction on top of this planner (orca, orca_jet, flocking, nav); "" for none"""
     residual_scale: float = 0.5
     """largest residual correction per action component (1 = a_max)"""
+    critic: str = "shared"
+    """value function: "shared" (SB3's MlpPolicy, reading the actor's observation) or
+    "central" (dwenv.mappo.CentralCriticPolicy: the critic also reads each UAV's
+    team block, docs/RL.md)"""
     n_envs: int = 8
     """env copies; SB3 sees n_envs x N slots"""
     total_steps: int = 2_000_000
@@ -134,7 +144,8 @@ class TrainArgs:
             raise ValueError(f"{own}.env = {self.env!r}: must be a dict of EnvConfig overrides")
         for name, lo in (("n_envs", 1), ("total_steps", 1), ("n_steps", 1), ("batch_size", 2),
                          ("n_epochs", 1), ("checkpoint_every", 1), ("eval_every", 1),
-                         ("eval_episodes", 1), ("seed", 0), ("n_neighbors", 0)):
+                         ("eval_episodes", 1), ("seed", 0), ("n_neighbors", 0),
+                         ("action_repeat", 1)):
             check_int(own, name, getattr(self, name), lo)
         ranges = (("learning_rate", 0.0, math.inf, False), ("gamma", 0.0, 1.0, True),
                   ("gae_lambda", 0.0, 1.0, False), ("clip_range", 0.0, 1.0, True),
@@ -146,6 +157,7 @@ class TrainArgs:
             if not ok:
                 left = "(" if lo_open else "["
                 raise ValueError(f"{own}.{name} = {value!r}: must be in {left}{lo:g}, {hi:g}]")
+        check_choice(own, "critic", self.critic, CRITICS)
 
     def env_config(self, training: bool = False) -> EnvConfig:
         """The evaluation config; ``training=True`` applies ``terminate_on_collision``.
@@ -159,6 +171,7 @@ class TrainArgs:
                     downwash=self.downwash, max_time=self.max_time,
                     arrival_rule=self.arrival_rule, reward=dict(self.reward),
                     n_neighbors=self.n_neighbors, neighbor_metric=self.neighbor_metric,
+                    action_repeat=self.action_repeat,
                     terminate_on_collision=self.terminate_on_collision)
         over = dict(self.env)
         if not training:
@@ -200,6 +213,8 @@ def parse_args(argv=None, prog: str | None = None) -> TrainArgs:
             saved = Path(ns.out or TrainArgs.out) / "args.json"
             if saved.is_file():
                 values.update(json.loads(saved.read_text()))
+                # runs saved before the field existed acted at every control step
+                values.setdefault("action_repeat", 1)
         values.update({k: v for k, v in vars(ns).items()
                        if k not in ("config", "sets") and v is not None})
         known = {f.name for f in dataclasses.fields(TrainArgs)}
@@ -314,8 +329,8 @@ def drop_eval_rows_after(out: Path, step: int) -> None:
 
 
 def run_eval(model, config: EnvConfig, args: TrainArgs) -> dict:
-    res = evaluate(SB3Policy(model, residual=args.residual()), config, args.eval_episodes,
-                   args.eval_seed, progress=False)
+    policy = SB3Policy(model, residual=args.residual(), action_repeat=args.action_repeat)
+    res = evaluate(policy, config, args.eval_episodes, args.eval_seed, progress=False)
     a = res.aggregates
     row = {k: a[k] for k in ("success_rate", "collision_rate", "stuck_rate",
                              "transition_time_mean", "dw_exposure_mean")}
@@ -373,7 +388,7 @@ def main(argv=None, prog: str | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     config = args.env_config()
     venv = DownwashVecEnv(args.env_config(training=True), n_envs=args.n_envs,
-                          residual=args.residual())
+                          residual=args.residual(), critic=args.critic == "central")
     venv.seed(args.seed)
     latest = resume_point(out) if args.resume else None
     if latest is not None:
@@ -385,12 +400,17 @@ def main(argv=None, prog: str | None = None) -> int:
             print(f"no checkpoint in {out}: starting a new run")
         write_json(out / "args.json", dataclasses.asdict(args))
         write_json(out / "config.json", provenance(config))  # what the run flies
-        model = PPO("MlpPolicy", venv, learning_rate=args.learning_rate, n_steps=args.n_steps,
+        policy, extra = "MlpPolicy", {}
+        if args.critic == "central":
+            from dwenv.mappo import CentralCriticPolicy
+
+            policy, extra = CentralCriticPolicy, {"actor_dim": venv.actor_dim}
+        model = PPO(policy, venv, learning_rate=args.learning_rate, n_steps=args.n_steps,
                     batch_size=args.batch_size, n_epochs=args.n_epochs, gamma=args.gamma,
                     gae_lambda=args.gae_lambda, ent_coef=args.ent_coef, seed=args.seed,
                     clip_range=args.clip_range, target_kl=args.target_kl or None,
                     policy_kwargs={"net_arch": list(args.net_arch),
-                                   "log_std_init": args.log_std_init},
+                                   "log_std_init": args.log_std_init, **extra},
                     tensorboard_log=str(out / "tb"), device="cpu", verbose=0)
         if args.init_from:
             # weights only: the step count, optimiser settings and schedule are this run's

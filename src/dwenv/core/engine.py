@@ -134,18 +134,49 @@ def _collisions(config: EnvConfig, pos: np.ndarray) -> np.ndarray:
 
 def step(config: EnvConfig, state: EnvState, action: np.ndarray,
          reward_fn=default_reward) -> tuple[EnvState, np.ndarray, StepEvents]:
-    """Advance every episode by one control step.
+    """Advance every episode by one env step: ``config.action_repeat`` control steps
+    flown with the same action.
 
     Args:
         config: The env config.
         state: Current batched state.
         action: ``(B, N, 3)`` finite normalised actions; values outside [-1, 1] are
             clipped to it.
-        reward_fn: ``(config, prev, state, action, events) -> (B, N)`` reward.
+        reward_fn: ``(config, prev, state, action, events) -> (B, N)`` reward of one
+            control step.
 
     Returns:
-        ``(state, reward, events)``.
+        ``(state, reward, events)``: the reward summed over the control steps, and
+        their events merged (:func:`merge_events`). An episode that ends in one of them
+        is frozen for the rest.
     """
+    state, reward, events = control_step(config, state, action, reward_fn)
+    for _ in range(config.action_repeat - 1):
+        if state.done.all():
+            break
+        state, more, later = control_step(config, state, action, reward_fn)
+        reward = reward + more
+        events = merge_events(events, later)
+    return state, reward, events
+
+
+def merge_events(first: StepEvents, then: StepEvents) -> StepEvents:
+    """The events of two consecutive control steps as one: flags or'ed, collision pairs
+    of both, in time order."""
+    return StepEvents(
+        arrived_now=first.arrived_now | then.arrived_now,
+        collided_now=first.collided_now | then.collided_now,
+        ground_now=first.ground_now | then.ground_now,
+        collision_pairs=np.concatenate([first.collision_pairs, then.collision_pairs]),
+        success_now=first.success_now | then.success_now,
+        terminated=first.terminated | then.terminated,
+        truncated=first.truncated | then.truncated)
+
+
+def control_step(config: EnvConfig, state: EnvState, action: np.ndarray,
+                 reward_fn=default_reward) -> tuple[EnvState, np.ndarray, StepEvents]:
+    """Advance every episode by one control step of ``config.dt`` (arguments and
+    returns as :func:`step`)."""
     action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
     live = ~state.done  # (B,)
     cmd = command_from_action(config, state.uav, action)
