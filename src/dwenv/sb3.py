@@ -100,6 +100,27 @@ class DownwashVecEnv(VecEnv):
         self._ep_return = np.zeros((n_envs, self.n_uavs))
         self._t0 = time.time()
 
+    def reconfigure(self, config: EnvConfig, seed: int) -> None:
+        """Fly ``config`` from the next ``reset()``: ``num_envs / N`` copies of its N UAVs
+        (a curriculum's next stage, :mod:`dwenv.curriculum`), copy b drawing its episodes
+        from ``np.random.default_rng(seed + b)``. The slot count, the observation and the
+        action spaces stay as they are: N must divide the slots, and the config must give
+        the same observation size."""
+        n = config.n_uavs
+        if self.num_envs % n:
+            raise ValueError(f"config flies {n} UAVs, which does not divide this VecEnv's "
+                             f"{self.num_envs} slots")
+        dim = obs_dim(config) + (3 if self.residual is not None else 0)
+        if dim != self.actor_dim or (self.critic and critic_dim(config) != critic_dim(
+                self.config)):
+            raise ValueError(f"config gives {dim} observation features, this VecEnv "
+                             f"{self.actor_dim}: n_neighbors must stay the same")
+        self.config = config
+        self.n_copies, self.n_uavs = self.num_envs // n, n
+        self._ep_return = np.zeros((self.n_copies, n))
+        self._rngs = [np.random.default_rng(seed + b) for b in range(self.n_copies)]
+        self._state = None
+
     # -- the VecEnv contract --------------------------------------------------------------
     def reset(self) -> np.ndarray:
         seeds = self._seeds[: self.n_copies]

@@ -26,6 +26,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import torch
 
 # torch with 2 threads on a 2-vCPU machine is pathologically slow (a small MLP step was
@@ -89,6 +90,12 @@ class TrainArgs:
     """train a correction on top of this planner (orca, orca_jet, flocking, nav); "" for none"""
     residual_scale: float = 0.5
     """largest residual correction per action component (1 = a_max)"""
+    curriculum: list = field(default_factory=list)
+    """stages, easy first: [{"until": agent-steps, "mix": [EnvConfig overrides, ...]}, ...];
+    each rollout flies one config of its stage's mix (drawn by the seed and the rollout's
+    index), n_envs x N slots shared out as slots / N copies of each config's N UAVs; the
+    last stage runs to total_steps. Empty: every rollout flies the run's own config.
+    Held-out evaluations always fly the run's own config (dwenv.curriculum, docs/RL.md)"""
     critic: str = "shared"
     """value function: "shared" (SB3's MlpPolicy, reading the actor's observation) or
     "central" (dwenv.mappo.CentralCriticPolicy: the critic also reads each UAV's
@@ -166,6 +173,11 @@ class TrainArgs:
         fields, then ``env`` over them, validated by ``EnvConfig``. Held-out evaluations
         always end at the first collision, as ``dwenv eval`` does.
         """
+        base, over = self._layers(training)
+        return build_config(base, over)
+
+    def _layers(self, training: bool) -> tuple[dict, dict]:
+        """The run's own fields and the ``env`` overrides laid over them."""
         base = dict(scenario=self.scenario, scenario_params=dict(self.scenario_params),
                     shape=self.shape, r_alpha=self.r_alpha, h_alpha=self.h_alpha,
                     downwash=self.downwash, max_time=self.max_time,
@@ -176,7 +188,16 @@ class TrainArgs:
         over = dict(self.env)
         if not training:
             over["terminate_on_collision"] = True
-        return build_config(base, over)
+        return base, over
+
+    def stages(self) -> list:
+        """The curriculum's stages (:func:`dwenv.curriculum.build_stages`); ``[]`` for none."""
+        if not self.curriculum:
+            return []
+        from dwenv.curriculum import build_stages
+
+        slots = self.n_envs * self.env_config(training=True).n_uavs
+        return build_stages(self.curriculum, *self._layers(True), slots=slots)
 
     def residual(self) -> ResidualSpec | None:
         return ResidualSpec(self.residual_base, self.residual_scale) if self.residual_base else None
@@ -198,7 +219,7 @@ def parse_args(argv=None, prog: str | None = None) -> TrainArgs:
         if f.type in ("bool", bool):
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
                                 help=docs.get(f.name))
-        elif f.name in ("reward", "net_arch", "scenario_params"):
+        elif f.name in ("reward", "net_arch", "scenario_params", "curriculum"):
             parser.add_argument(flag, type=json.loads, default=None,
                                 help=(docs.get(f.name) or "") + " (JSON)")
         else:
@@ -225,6 +246,7 @@ def parse_args(argv=None, prog: str | None = None) -> TrainArgs:
         values["env"] = merge(values.get("env") or {}, parse_sets(ns.sets))
         args = TrainArgs(**values)
         args.env_config(training=True)  # refuse a bad EnvConfig now, before any work
+        args.stages()  # and a bad curriculum
         return args
     except (ValueError, TypeError) as exc:  # a bad value: say which and what is allowed
         parser.error(str(exc))
@@ -248,9 +270,9 @@ def _field_docs() -> dict:
 class TrainingCallback(BaseCallback):
     """Progress bar, checkpoints and held-out evaluations, at fixed step counts."""
 
-    def __init__(self, args: TrainArgs, config: EnvConfig, out: Path):
+    def __init__(self, args: TrainArgs, config: EnvConfig, out: Path, stages: list = ()):
         super().__init__()
-        self.args, self.config, self.out = args, config, out
+        self.args, self.config, self.out, self.stages = args, config, out, list(stages)
         self.bar = None
         self.next_ckpt = self.next_eval = 0
 
@@ -277,8 +299,29 @@ class TrainingCallback(BaseCallback):
             self.next_eval += self.args.eval_every
         return True
 
+    def _on_rollout_end(self) -> None:
+        """With a curriculum, the next rollout's config; a new one resets every copy."""
+        if self.stages:
+            follow_curriculum(self.model, self.args, self.stages)
+
     def _on_training_end(self) -> None:
         self.bar.close()
+
+
+def follow_curriculum(model, args: TrainArgs, stages: list) -> None:
+    """Put the model's VecEnv on the config the curriculum gives the next rollout
+    (:func:`dwenv.curriculum.pick`); when it changes, every copy starts a new episode
+    and PPO's next observation is theirs."""
+    from dwenv.curriculum import pick
+
+    venv = model.get_env()
+    t = model.num_timesteps
+    rollout = t // venv.num_envs // args.n_steps
+    cfg = pick(stages, t, args.seed, rollout)
+    if cfg is not venv.config:
+        venv.reconfigure(cfg, seed=args.seed + 1_000_003 * (rollout + 1))
+        model._last_obs = venv.reset()
+        model._last_episode_starts = np.ones(venv.num_envs, dtype=bool)
 
 
 def save_checkpoint(model, out: Path) -> None:
@@ -416,10 +459,13 @@ def main(argv=None, prog: str | None = None) -> int:
             # weights only: the step count, optimiser settings and schedule are this run's
             model.set_parameters(args.init_from, exact_match=True, device="cpu")
             print(f"initial weights from {args.init_from}")
+    stages = args.stages()
+    if stages:
+        follow_curriculum(model, args, stages)  # the first rollout's config (or the resumed one's)
     remaining = args.total_steps - model.num_timesteps
     start = time.time()
     if remaining > 0:
-        model.learn(remaining, callback=TrainingCallback(args, config, out),
+        model.learn(remaining, callback=TrainingCallback(args, config, out, stages),
                     reset_num_timesteps=False, tb_log_name="ppo")
     save_checkpoint(model, out)
     model.save(out / "final.zip")
