@@ -5,7 +5,8 @@ Same scenario, same PPO settings and the same number of slots for both routes; p
 SB3's fps (agent-steps per second of training, rollouts and updates included) and,
 from the same runs, the rollout fps (agent-steps per second of rollout collection:
 env steps and policy inference, without PPO's update, which costs the same per sample
-on both routes).
+on both routes). A third row trains the centralised critic (``dwenv.mappo``) on the
+batched VecEnv, and the last line gives its cost per sample over the shared critic.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from stable_baselines3.common.vec_env import VecMonitor  # noqa: E402
 
 import dwenv  # noqa: E402
+from dwenv.mappo import CentralCriticPolicy  # noqa: E402
 from dwenv.sb3 import DownwashVecEnv  # noqa: E402
 
 TARGET = 5.0  # batched VecEnv fps over the SuperSuit route, issue #5
@@ -46,10 +48,14 @@ class RolloutTimer(BaseCallback):
         return True
 
 
-def fps(venv, steps: int, n_steps: int) -> tuple[float, float]:
-    """``(SB3 fps, rollout fps)`` of PPO training on ``venv`` for ``steps`` agent-steps."""
-    model = PPO("MlpPolicy", venv, n_steps=n_steps, batch_size=n_steps * venv.num_envs // 4,
-                n_epochs=5, verbose=0, device="cpu")
+def fps(venv, steps: int, n_steps: int, central: bool = False) -> tuple[float, float]:
+    """``(SB3 fps, rollout fps)`` of PPO training on ``venv`` for ``steps`` agent-steps
+    (``central``: the centralised critic, on a ``DownwashVecEnv(critic=True)``)."""
+    policy, kwargs = "MlpPolicy", {}
+    if central:
+        policy, kwargs = CentralCriticPolicy, {"actor_dim": venv.actor_dim}
+    model = PPO(policy, venv, n_steps=n_steps, batch_size=n_steps * venv.num_envs // 4,
+                n_epochs=5, verbose=0, device="cpu", policy_kwargs=kwargs)
     model.learn(n_steps * venv.num_envs)  # warm-up: compilation, first rollout
     timer = RolloutTimer()
     start, t0 = model.num_timesteps, time.perf_counter()
@@ -71,14 +77,17 @@ def main() -> None:
     supersuit = VecMonitor(ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(env),
                                                  args.copies, num_cpus=0,
                                                  base_class="stable_baselines3"))
+    central = DownwashVecEnv(scenario=args.scenario, n_envs=args.copies, critic=True)
+    central.seed(0)
     rows = [("dwenv DownwashVecEnv", fps(batched, args.steps, n_steps)),
-            ("SuperSuit route", fps(supersuit, args.steps, n_steps))]
+            ("SuperSuit route", fps(supersuit, args.steps, n_steps)),
+            ("dwenv, central critic", fps(central, args.steps, n_steps, central=True))]
     print(f"PPO on {args.scenario}, {args.copies} copies x {env.max_num_agents} UAVs = "
           f"{batched.num_envs} slots, n_steps {n_steps}")
     print(f"{'':<24}{'SB3 fps':>10}{'rollout fps':>14}{'update share':>14}")
     for label, (total, rollout) in rows:
         print(f"{label:<24}{total:>10,.0f}{rollout:>14,.0f}{1 - total / rollout:>14.0%}")
-    (t_b, r_b), (t_s, r_s) = rows[0][1], rows[1][1]
+    (t_b, r_b), (t_s, r_s), (t_c, r_c) = rows[0][1], rows[1][1], rows[2][1]
     print(f"ratio {t_b / t_s:.1f}x in SB3 fps (target >= {TARGET:g}x), "
           f"{r_b / r_s:.1f}x in rollout fps")
     # PPO's update costs the same per sample on both routes (same network, batch and
@@ -88,6 +97,9 @@ def main() -> None:
     print(f"PPO update {1e6 * update_s:.1f} us per agent-step: with a free env SB3 fps "
           f"<= {1.0 / update_s:,.0f}, i.e. at most {1.0 / (update_s * t_s):.1f}x the "
           f"SuperSuit route")
+    print(f"centralised critic: {1e6 * (1 / t_c - 1 / t_b):+.1f} us per agent-step of "
+          f"training ({t_c / t_b:.2f}x the shared critic's fps), of which rollouts (the "
+          f"critic block) {1e6 * (1 / r_c - 1 / r_b):+.1f} us")
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ except ModuleNotFoundError as exc:  # the core install has no SB3
 from dwenv.config import EnvConfig
 from dwenv.core import engine
 from dwenv.core.critic import critic_dim, critic_features
-from dwenv.core.observation import obs_dim, observe
+from dwenv.core.observation import obs_dim, observe, observed_neighbors
 from dwenv.core.reward import default_reward
 from dwenv.residual import ResidualSpec, augment, combine
 
@@ -181,12 +181,14 @@ class DownwashVecEnv(VecEnv):
 
     def _observe(self) -> np.ndarray:
         """``(B, N, D)`` observations; with a residual, the planner's action appended."""
-        obs = observe(self.config, self._state)
+        neighbors = observed_neighbors(self.config, self._state)
+        obs = observe(self.config, self._state, neighbors)
         if self._base is not None:
             self._base_act = self._base.act(self.config, self._state)
             obs = augment(obs, self._base_act)
         if self.critic:
-            obs = np.concatenate([obs, critic_features(self.config, self._state)], axis=-1)
+            crit = critic_features(self.config, self._state, neighbors)
+            obs = np.concatenate([obs, crit], axis=-1)
         return obs
 
     def _flat(self, obs: np.ndarray) -> np.ndarray:

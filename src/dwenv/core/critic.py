@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from dwenv.config import EnvConfig
-from dwenv.core.observation import nearest_neighbors, neighbor_vertical_scale
+from dwenv.core.observation import observed_neighbors
 from dwenv.core.reward import downwash_caused
 from dwenv.core.state import EnvState
 
@@ -29,12 +29,14 @@ def critic_dim(config: EnvConfig) -> int:
     return len(TEAM_FEATURES) + config.n_neighbors * len(NEIGHBOR_CRITIC_FEATURES)
 
 
-def critic_features(config: EnvConfig, state: EnvState) -> np.ndarray:
+def critic_features(config: EnvConfig, state: EnvState, neighbors=None) -> np.ndarray:
     """``(B, N, critic_dim)`` float32, features in the order of the tuples above.
 
     ``time_left`` is ``1 - t / max_time``; ``dw_caused`` the push (m/s^2) this UAV's jet
     causes below it (:func:`dwenv.core.reward.downwash_caused`); ``dist`` its distance to
-    its goal. Neighbour slots follow the observation's ranking; invalid slots are 0.
+    its goal. Neighbour slots follow the observation's ranking (``neighbors``: its
+    :func:`~dwenv.core.observation.observed_neighbors`, where already known); invalid
+    slots are 0.
     """
     pos = state.uav.pos
     b, n, _ = pos.shape
@@ -47,7 +49,7 @@ def critic_features(config: EnvConfig, state: EnvState) -> np.ndarray:
     k = config.n_neighbors
     if k == 0:
         return team.astype(np.float32)
-    idx, valid = nearest_neighbors(pos, k, config.sensing_range, neighbor_vertical_scale(config))
+    idx, valid = observed_neighbors(config, state) if neighbors is None else neighbors
     bi = np.arange(b)[:, None, None]
     ni = np.arange(n)[None, :, None]
     feats = np.concatenate([

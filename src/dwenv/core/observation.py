@@ -115,17 +115,24 @@ def _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, in_jet, out):
                 o[c + 7] = w
 
 
-def observe(config: EnvConfig, state: EnvState) -> np.ndarray:
-    """``(B, N, obs_dim)`` float32 observations, features in the order documented above."""
+def observed_neighbors(config: EnvConfig, state: EnvState):
+    """``(idx, valid)``, each ``(B, N, K)``: the neighbours every UAV observes
+    (:func:`nearest_neighbors` with the config's K, sensing range and metric)."""
     pos = state.uav.pos
     b, n, _ = pos.shape
-    k = config.n_neighbors
-    if k == 0:
-        idx = np.zeros((b, n, 0), dtype=np.intp)
-        valid = np.zeros((b, n, 0), dtype=bool)
-    else:
-        idx, valid = nearest_neighbors(pos, k, config.sensing_range,
-                                       neighbor_vertical_scale(config))
+    if config.n_neighbors == 0:
+        return np.zeros((b, n, 0), dtype=np.intp), np.zeros((b, n, 0), dtype=bool)
+    return nearest_neighbors(pos, config.n_neighbors, config.sensing_range,
+                             neighbor_vertical_scale(config))
+
+
+def observe(config: EnvConfig, state: EnvState, neighbors=None) -> np.ndarray:
+    """``(B, N, obs_dim)`` float32 observations, features in the order documented above.
+
+    ``neighbors``: the :func:`observed_neighbors` of this state, where already known."""
+    pos = state.uav.pos
+    b, n, _ = pos.shape
+    idx, valid = observed_neighbors(config, state) if neighbors is None else neighbors
     out = np.empty((b, n, obs_dim(config)), dtype=np.float32)
     _observe_kernel(pos, state.uav.vel, state.goal, state.uav.att, state.dw_lin, idx, valid,
                     state.in_jet, out)
