@@ -10,6 +10,7 @@ batch dimensions ``(..., N, ...)``; a single scene is batch ``(1, N)``.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -37,9 +38,10 @@ class UAVState:
         return cls(pos=pos, vel=np.zeros_like(pos), att=np.zeros(lead + (2,)),
                    att_rate=np.zeros(lead + (2,)))
 
-    @property
+    @functools.cached_property
     def rot(self) -> np.ndarray:
-        """``(..., N, 3, 3)`` body->world rotations."""
+        """``(..., N, 3, 3)`` body->world rotations, computed once per state (the state's
+        arrays are never changed in place)."""
         return rotation_matrix(self.att)
 
 
@@ -158,8 +160,9 @@ def step(state: UAVState, acc_cmd, dt: float, quad: QuadrotorParams,
     pos, vel, att, rate = state.pos, state.vel, state.att, state.att_rate
     if point:  # eq. 19's point mass: the attitude is the setpoint at once, nothing lags
         att, rate = setpoint, np.zeros_like(setpoint)
-    for _ in range(substeps):
-        rot = rotation_matrix(att)
+    for k in range(substeps):
+        # the state's own rotation first (computed once, e.g. for the env's jet test)
+        rot = state.rot if k == 0 and not point else rotation_matrix(att)
         thrust = collective_thrust(want, rot, quad)
         if downwash is None:
             dw_lin = np.zeros_like(pos)
