@@ -254,6 +254,25 @@ def cmd_table1(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_generalise(args: argparse.Namespace) -> int:
+    from dwenv.experiments import generalisation as gen
+
+    cfg = gen.GeneralisationConfig(
+        policy=args.policy, against=tuple(args.against), sizes=tuple(args.sizes),
+        densities=tuple(args.densities), episodes=args.episodes, seed=args.seed,
+        planner_rule=args.planner_rule, overrides=_overrides(args))
+    out = _out_dir(args, "generalise", _policy_name(args.policy), cfg.policy, cfg.against,
+                   cfg.sizes, cfg.densities, cfg.episodes, cfg.seed, cfg.planner_rule,
+                   cfg.overrides)
+    if args.fresh:
+        _drop_journal(out)
+    rows = gen.run(cfg, out, workers=_workers(args), address=args.address)
+    print(gen.format_table(rows))
+    for path in gen.save(rows, cfg, out):
+        print(f"wrote {path}")
+    return 0
+
+
 def _workers(args: argparse.Namespace) -> int | None:
     """``--workers``, or all cores where Ray is installed and 1 (this process) where not."""
     if args.workers is not None:
@@ -555,6 +574,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None,
                    help="output folder (default: results/table1_paper_<config hash>)")
     p.set_defaults(func=cmd_table1)
+
+    p = sub.add_parser("generalise", help="a policy against baselines at N = 10, 20, 30 and "
+                                          "two densities, paired on held-out episodes")
+    p.add_argument("--policy", required=True, help="the policy (ppo:MODEL, or a planner)")
+    p.add_argument("--against", nargs="+", default=["orca_jet"],
+                   help="baselines, each paired with the policy (default: %(default)s)")
+    p.add_argument("--sizes", nargs="+", type=int, default=[10, 20, 30])
+    p.add_argument("--densities", nargs="+", type=float, default=[1.0, 0.5],
+                   help="relative to the paper's 20 UAVs in 2 x 2 x 1 m (default: %(default)s)")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--seed", type=int, default=300_000)
+    p.add_argument("--planner-rule", choices=("vehicle", "paper"), default="vehicle")
+    _add_override_args(p)
+    _add_engine_args(p)
+    p.add_argument("--out", default=None,
+                   help="output folder (default: results/generalise_<policy>_<hash>)")
+    p.set_defaults(func=cmd_generalise)
 
     p = sub.add_parser("sweep", help="run a sweep spec (TOML) on Ray: configs x policies, "
                                      "written cell by cell, resumable (docs/SWEEPS.md)")

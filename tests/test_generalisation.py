@@ -1,0 +1,46 @@
+"""The generalisation set: paired comparisons over fleet sizes and densities."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from dwenv.experiments.generalisation import GeneralisationConfig, format_table, run, save
+
+
+def test_every_size_and_density_is_paired_on_the_same_episodes(tmp_path):
+    cfg = GeneralisationConfig(policy="orca", against=("nav", "orca_jet"), sizes=(4, 6),
+                               densities=(1.0, 0.5), episodes=3, seed=300_000,
+                               overrides={"max_time": 4.0})
+    rows = run(cfg, tmp_path, workers=1, progress=False)
+    assert [(r["n"], r["density"], r["against"]) for r in rows] == [
+        (n, d, a) for n in (4, 6) for d in (1.0, 0.5) for a in ("nav", "orca_jet")]
+    cells = [json.loads(line) for line in (tmp_path / "cells.jsonl").read_text().splitlines()]
+    assert len(cells) == 2 * 2 * 3  # the policy once per (N, density), not once per baseline
+    for r in rows:
+        assert r["only_policy"] + r["only_against"] <= 3
+        assert r["difference"] == pytest.approx(
+            (r["only_policy"] - r["only_against"]) / 3)
+        assert r["success"] - r["against_success"] == pytest.approx(r["difference"])
+    for c in cells:  # each cell flies its own fleet size
+        sp = c["config"]["scenario_params"]
+        n = sp["n_hover"] + sp["n_travel"]
+        assert n in (4, 6) and c["config"]["max_time"] == 4.0
+    paths = save(rows, cfg, tmp_path)
+    assert [p.name for p in paths] == ["generalisation.csv", "generalisation.json",
+                                       "generalisation.png"]
+    assert format_table(rows).count("\n") == len(rows) + 1
+    again = run(cfg, tmp_path, workers=1, progress=False)  # resumed: nothing flown again
+    assert again == rows
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"against": ("orca",)}, "holds the policy"),
+    ({"sizes": (1,)}, "sizes"),
+    ({"densities": (0.0,)}, "densities"),
+    ({"episodes": 0}, "episodes"),
+])
+def test_bad_settings_are_refused(kw, message):
+    with pytest.raises(ValueError, match=message):
+        GeneralisationConfig(policy="orca", **kw)
