@@ -100,7 +100,7 @@ def test_follow_curriculum_switches_the_vecenv_at_rollout_boundaries():
     from dwenv.training import TrainArgs, follow_curriculum
 
     args = TrainArgs(scenario="random", scenario_params={"n": 4}, n_envs=2, n_steps=16,
-                     batch_size=64, curriculum=SPEC)
+                     batch_size=64, curriculum=SPEC, curriculum_block=1)
     stages = args.stages()
     venv = DownwashVecEnv(args.env_config(training=True), n_envs=2)
     model = PPO("MlpPolicy", venv, n_steps=16, batch_size=64, device="cpu", seed=0)
@@ -115,3 +115,14 @@ def test_follow_curriculum_switches_the_vecenv_at_rollout_boundaries():
         seen.add(venv.config.n_uavs)
         assert venv.n_copies * venv.n_uavs == 8
     assert seen == {4, 8}
+
+    # with blocks of 4 rollouts, a draw holds for 4 rollouts (512 agent-steps here)
+    blocked = TrainArgs(scenario="random", scenario_params={"n": 4}, n_envs=2, n_steps=16,
+                        batch_size=64, curriculum=SPEC, curriculum_block=4)
+    held = []
+    for r in range(16):
+        model.num_timesteps = 1024 + 128 * r
+        follow_curriculum(model, blocked, stages)
+        held.append(id(venv.config))
+    assert all(len(set(held[q:q + 4])) == 1 for q in range(0, 16, 4))
+    assert len(set(held)) > 1

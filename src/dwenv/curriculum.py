@@ -1,9 +1,11 @@
 """Training curricula: which env config each PPO rollout flies (docs/RL.md, "Curriculum").
 
 A curriculum is a list of stages, easy first. A stage lasts until a number of agent-steps
-and holds a *mix* of env configs (fleet sizes, densities, scenarios); every rollout
-flies one config of its stage's mix, drawn at random from a generator seeded by the run
-seed and the rollout's index, so a resumed run draws what an unbroken one draws. SB3
+and holds a *mix* of env configs (fleet sizes, densities, scenarios); every draw (a
+block of ``TrainArgs.curriculum_block`` rollouts) flies one config of its stage's mix,
+drawn at random from a generator seeded by the run seed and the draw's index, so a
+resumed run draws what an unbroken one draws. A new config resets every copy, which
+cuts their episodes short: draws rarer than episodes end keep that cost small. SB3
 keeps a fixed number of slots (``n_envs x N``), so each config of a mix flies
 ``slots / N`` copies of its N UAVs, and every N must divide the slot count.
 """
@@ -74,7 +76,8 @@ def build_stages(spec: list, base: dict, over: dict, slots: int) -> list[Stage]:
 
 
 def pick(stages: list[Stage], step: int, seed: int, rollout: int) -> EnvConfig:
-    """The config rollout number ``rollout``, starting at agent-step ``step``, flies."""
+    """The config that draw number ``rollout`` (a rollout, or a block of them), starting
+    at agent-step ``step``, flies."""
     stage = next((s for s in stages if step < s.until), stages[-1])
     if len(stage.mix) == 1:
         return stage.mix[0]

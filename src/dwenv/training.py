@@ -92,10 +92,15 @@ class TrainArgs:
     """largest residual correction per action component (1 = a_max)"""
     curriculum: list = field(default_factory=list)
     """stages, easy first: [{"until": agent-steps, "mix": [EnvConfig overrides, ...]}, ...];
-    each rollout flies one config of its stage's mix (drawn by the seed and the rollout's
-    index), n_envs x N slots shared out as slots / N copies of each config's N UAVs; the
+    each block of curriculum_block rollouts flies one config of its stage's mix (drawn by
+    the seed and the block's index), n_envs x N slots shared out as slots / N copies of
+    each config's N UAVs; the
     last stage runs to total_steps. Empty: every rollout flies the run's own config.
     Held-out evaluations always fly the run's own config (dwenv.curriculum, docs/RL.md)"""
+    curriculum_block: int = 25
+    """rollouts flown on one draw of the curriculum's mix before the next draw: a new
+    config resets every copy, so draws must be rarer than episodes end (a 20 s episode
+    at 20 Hz spans 6-7 rollouts of n_steps 64)"""
     critic: str = "shared"
     """value function: "shared" (SB3's MlpPolicy, reading the actor's observation) or
     "central" (dwenv.mappo.CentralCriticPolicy: the critic also reads each UAV's
@@ -152,7 +157,7 @@ class TrainArgs:
         for name, lo in (("n_envs", 1), ("total_steps", 1), ("n_steps", 1), ("batch_size", 2),
                          ("n_epochs", 1), ("checkpoint_every", 1), ("eval_every", 1),
                          ("eval_episodes", 1), ("seed", 0), ("n_neighbors", 0),
-                         ("action_repeat", 1)):
+                         ("action_repeat", 1), ("curriculum_block", 1)):
             check_int(own, name, getattr(self, name), lo)
         ranges = (("learning_rate", 0.0, math.inf, False), ("gamma", 0.0, 1.0, True),
                   ("gae_lambda", 0.0, 1.0, False), ("clip_range", 0.0, 1.0, True),
@@ -310,16 +315,16 @@ class TrainingCallback(BaseCallback):
 
 def follow_curriculum(model, args: TrainArgs, stages: list) -> None:
     """Put the model's VecEnv on the config the curriculum gives the next rollout
-    (:func:`dwenv.curriculum.pick`); when it changes, every copy starts a new episode
-    and PPO's next observation is theirs."""
+    (:func:`dwenv.curriculum.pick`, one draw per ``curriculum_block`` rollouts); when it
+    changes, every copy starts a new episode and PPO's next observation is theirs."""
     from dwenv.curriculum import pick
 
     venv = model.get_env()
     t = model.num_timesteps
-    rollout = t // venv.num_envs // args.n_steps
-    cfg = pick(stages, t, args.seed, rollout)
+    block = t // venv.num_envs // args.n_steps // args.curriculum_block
+    cfg = pick(stages, t, args.seed, block)
     if cfg is not venv.config:
-        venv.reconfigure(cfg, seed=args.seed + 1_000_003 * (rollout + 1))
+        venv.reconfigure(cfg, seed=args.seed + 1_000_003 * (block + 1))
         model._last_obs = venv.reset()
         model._last_episode_starts = np.ones(venv.num_envs, dtype=bool)
 
