@@ -105,6 +105,18 @@ def test_resume_without_flags_takes_the_runs_own_settings(tmp_path):
     assert args.reward == {"collision": -7.0} and args.resume and args.total_steps == 999
 
 
+def test_training_episodes_end_at_the_first_collision_by_default(tmp_path):
+    """The harness trains with terminate_on_collision (docs/RL.md: off, the 4-UAV crossing
+    was not learned); a run saved with it off resumes with it off."""
+    ppo = _ppo_module()
+    assert ppo.TrainArgs().env_config(training=True).terminate_on_collision is True
+    saved = ppo.TrainArgs(scenario="random", terminate_on_collision=False, out=str(tmp_path))
+    (tmp_path / "args.json").write_text(json.dumps(__import__("dataclasses").asdict(saved)))
+    args = ppo.parse_args(["--out", str(tmp_path), "--resume"])
+    assert args.env_config(training=True).terminate_on_collision is False
+    assert args.env_config().terminate_on_collision is True  # held-out evaluations
+
+
 def test_bad_training_settings_name_the_value_and_range(capsys):
     ppo = _ppo_module()
     for argv, text in ((["--gamma", "1.5"], "TrainArgs.gamma = 1.5: must be in (0, 1]"),

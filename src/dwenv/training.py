@@ -83,9 +83,11 @@ class TrainArgs:
     """control steps (of dt = 0.01 s) the policy holds each action for: 5 acts at 20 Hz,
     so the discount's horizon 1 / (1 - gamma) = 100 actions spans 5 s (1 s at 100 Hz,
     where plain PPO did not learn the 4-UAV swap; docs/RL.md)"""
-    terminate_on_collision: bool = False
-    """end training episodes at the first collision (held-out evaluations always do):
-    off by default, so one pair's collision does not cut every UAV's episode short"""
+    terminate_on_collision: bool = True
+    """end training episodes at the first collision, as held-out evaluations always do.
+    Off, a collided episode goes on to the time limit but can no longer succeed, so
+    the success reward is almost never seen: plain PPO on the paper scenario's 4-UAV
+    crossing reached 0% in 2 M agent-steps off and 82% on (docs/RL.md)"""
     residual_base: str = ""
     """train a correction on top of this planner (orca, orca_jet, flocking, nav); "" for none"""
     residual_scale: float = 0.5
