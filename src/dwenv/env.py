@@ -137,7 +137,7 @@ class DownwashParallelEnv(ParallelEnv):
             self._trail.append(s.uav.pos[0].copy())
             del self._trail[:-max(self.config.render_trail, 1)]
         obs = self._obs_dict()
-        rewards = {a: float(reward[0, i]) for a, i in self._index.items()}
+        rewards = dict(zip(self.possible_agents, reward[0].tolist()))
         term = bool(events.terminated[0])
         trunc = bool(events.truncated[0])
         terminations = {a: term for a in self.agents}
@@ -184,7 +184,7 @@ class DownwashParallelEnv(ParallelEnv):
 
     def _obs_dict(self) -> dict:
         obs = observe(self.config, self._state)[0]
-        return {a: obs[i] for a, i in self._index.items()}
+        return dict(zip(self.possible_agents, obs))
 
     def _infos(self, events) -> dict:
         s = self._state
@@ -194,17 +194,15 @@ class DownwashParallelEnv(ParallelEnv):
             partners.setdefault(int(i), []).append(names[j])
             partners.setdefault(int(j), []).append(names[i])
         dw = np.linalg.norm(s.dw_lin[0], axis=-1)
+        # Python scalars through tolist(): indexing numpy per agent cost 7 ms a step at N = 1000
+        arrived, collided = s.arrived[0].tolist(), events.collided_now[0].tolist()
+        ground, dist = events.ground_now[0].tolist(), s.dist[0].tolist()
+        in_dw, dw_acc = (dw > 0.0).tolist(), dw.tolist()
         return {
-            a: {
-                "arrived": bool(s.arrived[0, i]),
-                "collided": bool(events.collided_now[0, i]),
-                "collided_with": partners.get(i, []),
-                "ground": bool(events.ground_now[0, i]),
-                "in_downwash": bool(dw[i] > 0.0),
-                "dw_acc": float(dw[i]),
-                "dist_to_goal": float(s.dist[0, i]),
-            }
-            for a, i in self._index.items()
+            a: {"arrived": arr, "collided": col, "collided_with": partners.get(i, []),
+                "ground": gr, "in_downwash": ind, "dw_acc": acc, "dist_to_goal": d}
+            for i, (a, arr, col, gr, ind, acc, d) in enumerate(zip(
+                names, arrived, collided, ground, in_dw, dw_acc, dist))
         }
 
     def state(self) -> np.ndarray:
