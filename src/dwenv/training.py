@@ -87,7 +87,8 @@ class TrainArgs:
     """end training episodes at the first collision, as held-out evaluations always do.
     Off, a collided episode goes on to the time limit but can no longer succeed, so
     the success reward is almost never seen: plain PPO on the paper scenario's 4-UAV
-    crossing reached 0% in 2 M agent-steps off and 82% on (docs/RL.md)"""
+    crossing succeeded in 0 of 50 held-out episodes after 2 M agent-steps off and in
+    41 of 50 on (docs/RL.md)"""
     residual_base: str = ""
     """train a correction on top of this planner (orca, orca_jet, flocking, nav); "" for none"""
     residual_scale: float = 0.5
