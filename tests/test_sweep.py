@@ -140,6 +140,21 @@ def test_spec_files_in_the_repo_parse():
         assert load_spec(path).expand(), path
 
 
+def test_tuner_space_files_in_the_repo_are_valid_studies():
+    """sweeps/spaces/*.toml are dwenv tune-shape --space files: each builds a TuneConfig
+    whose search space holds what the file names."""
+    from dwenv.overrides import load_config_file
+    from dwenv.sweep.tune import TuneConfig
+
+    root = Path(__file__).resolve().parents[1]
+    paths = sorted((root / "sweeps" / "spaces").glob("*.toml"))
+    assert paths
+    for path in paths:
+        space = load_config_file(path)["space"]
+        cfg = TuneConfig(policy="orca", shape="sphere", space=space)
+        assert set(cfg.search_space()) == set(space), path
+
+
 def test_table1_runs_without_ray_and_takes_orca_jet(monkeypatch, tmp_path, capsys):
     import importlib.util
 
