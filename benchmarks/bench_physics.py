@@ -95,7 +95,7 @@ def env_rows(seconds: float) -> None:
     # the same step through the PettingZoo ParallelEnv: its per-agent dicts on top
     env = dwenv.parallel_env(config=cfg, terminate_on_collision=False)
     env.reset(seed=0)
-    acts = dict(zip(env.possible_agents, act[0]))
+    acts = dict(zip(env.possible_agents, act[0], strict=True))
     per_pz = time_it(lambda: env.step(acts), seconds)
     print(f"ParallelEnv.step (observation, reward and info dicts), swarm N = {cfg.n_uavs}: "
           f"{per_pz * 1e3:.3f} ms ({cfg.n_uavs / per_pz:,.0f} agent-steps/s)")

@@ -137,7 +137,7 @@ class DownwashParallelEnv(ParallelEnv):
             self._trail.append(s.uav.pos[0].copy())
             del self._trail[:-max(self.config.render_trail, 1)]
         obs = self._obs_dict()
-        rewards = dict(zip(self.possible_agents, reward[0].tolist()))
+        rewards = dict(zip(self.possible_agents, reward[0].tolist(), strict=True))
         term = bool(events.terminated[0])
         trunc = bool(events.truncated[0])
         terminations = {a: term for a in self.agents}
@@ -184,7 +184,7 @@ class DownwashParallelEnv(ParallelEnv):
 
     def _obs_dict(self) -> dict:
         obs = observe(self.config, self._state)[0]
-        return dict(zip(self.possible_agents, obs))
+        return dict(zip(self.possible_agents, obs, strict=True))
 
     def _infos(self, events) -> dict:
         s = self._state
@@ -202,7 +202,7 @@ class DownwashParallelEnv(ParallelEnv):
             a: {"arrived": arr, "collided": col, "collided_with": partners.get(i, []),
                 "ground": gr, "in_downwash": ind, "dw_acc": acc, "dist_to_goal": d}
             for i, (a, arr, col, gr, ind, acc, d) in enumerate(zip(
-                names, arrived, collided, ground, in_dw, dw_acc, dist))
+                names, arrived, collided, ground, in_dw, dw_acc, dist, strict=True))
         }
 
     def state(self) -> np.ndarray:
