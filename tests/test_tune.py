@@ -134,10 +134,18 @@ def test_committed_tuned_shapes_build_table1_rows():
     from dwenv.experiments.table1 import Table1Config, tuned_cell
 
     files = sorted((Path(__file__).resolve().parents[1] / "sweeps" / "tuned").glob("*.json"))
-    assert len(files) == 4
+    assert [f.stem for f in files] == [
+        "flocking_cylinder_bounded", "flocking_cylinder_jet", "orca_cylinder_bounded",
+        "orca_cylinder_jet", "orca_sphere_tau_jet"]
     for path in files:
         label, cell = tuned_cell(Table1Config(), str(path))
         saved = json.loads(path.read_text())
-        assert label["shape"] == "cylinder" and cell.config().h_alpha == pytest.approx(
-            saved["best"]["params"]["h_alpha"])
+        best = saved["best"]["params"]
+        assert label["shape"] == saved["shape"] == cell.config().shape
+        assert cell.config().r_alpha == pytest.approx(best["r_alpha"])
+        if saved["shape"] == "cylinder":
+            assert cell.config().h_alpha == pytest.approx(best["h_alpha"])
+        for key, value in best.items():  # planner parameters reach the row's planner
+            if key.startswith("planner."):
+                assert cell.planner[key.removeprefix("planner.")] == pytest.approx(value)
         assert saved["best"]["heldout"]["episodes"] == 200
