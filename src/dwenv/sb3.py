@@ -7,6 +7,10 @@ UAVs of a copy together and that copy is reset automatically, its slots' infos c
 ``terminal_observation``, ``TimeLimit.truncated`` and a Monitor-style ``episode``
 (return and length of that UAV, elapsed time). Needs the ``train`` extra (docs/RL.md).
 
+With ``respawn=True`` a collision ends only the collided UAVs' lives: they return to
+their starts (:func:`dwenv.core.engine.respawn`), their slots end an episode of their
+own, and the copy's other UAVs fly on (docs/RL.md, "Respawning collided UAVs").
+
 With ``residual=ResidualSpec(...)`` the slots' actions are corrections on top of a
 scripted planner and the observations carry the planner's action (:mod:`dwenv.residual`).
 """
@@ -68,10 +72,16 @@ class DownwashVecEnv(VecEnv):
         critic: Append each slot's centralised-critic block (:mod:`dwenv.core.critic`)
             to its observation, for :class:`dwenv.mappo.CentralCriticPolicy`; the first
             ``actor_dim`` features stay the actor's observation.
+        respawn: Return collided UAVs to their starts at the end of the env step in
+            which they collided, each slot's life ending there (``done`` with its
+            terminal observation), the copy's episode going on; the copy ends on success
+            (every UAV of the current lives at its goal with none collided) or at the
+            time limit. Needs ``config.terminate_on_collision = False``.
     """
 
     def __init__(self, config: EnvConfig | None = None, n_envs: int = 8, reward_fn=None,
-                 residual: ResidualSpec | None = None, critic: bool = False, **kwargs):
+                 residual: ResidualSpec | None = None, critic: bool = False,
+                 respawn: bool = False, **kwargs):
         if config is None:
             config = EnvConfig.from_kwargs(**kwargs)
         elif kwargs:
@@ -89,6 +99,10 @@ class DownwashVecEnv(VecEnv):
         if not isinstance(critic, bool):
             raise ValueError(f"critic = {critic!r}: must be True or False")
         self.critic = critic
+        if not isinstance(respawn, bool):
+            raise ValueError(f"respawn = {respawn!r}: must be True or False")
+        self.respawn = respawn
+        self._check_respawn(config)
         self.actor_dim = obs_dim(config) + (3 if residual is not None else 0)
         full = self.actor_dim + (critic_dim(config) if critic else 0)
         obs_space = spaces.Box(-np.inf, np.inf, (full,), np.float32)
@@ -98,7 +112,13 @@ class DownwashVecEnv(VecEnv):
         self._state = None
         self._actions = None
         self._ep_return = np.zeros((n_envs, self.n_uavs))
+        self._life_start = np.zeros((n_envs, self.n_uavs), dtype=np.int64)  # control steps
         self._t0 = time.time()
+
+    def _check_respawn(self, config: EnvConfig) -> None:
+        if self.respawn and config.terminate_on_collision:
+            raise ValueError("respawn=True needs a config with terminate_on_collision=False "
+                             "(a collision must not end the copy's episode)")
 
     def reconfigure(self, config: EnvConfig, seed: int) -> None:
         """Fly ``config`` from the next ``reset()``: ``num_envs / N`` copies of its N UAVs
@@ -115,9 +135,11 @@ class DownwashVecEnv(VecEnv):
                 self.config)):
             raise ValueError(f"config gives {dim} observation features, this VecEnv "
                              f"{self.actor_dim}: n_neighbors must stay the same")
+        self._check_respawn(config)
         self.config = config
         self.n_copies, self.n_uavs = self.num_envs // n, n
         self._ep_return = np.zeros((self.n_copies, n))
+        self._life_start = np.zeros((self.n_copies, n), dtype=np.int64)
         self._rngs = [np.random.default_rng(seed + b) for b in range(self.n_copies)]
         self._state = None
 
@@ -129,6 +151,7 @@ class DownwashVecEnv(VecEnv):
         self._reset_seeds()
         self._state = engine.reset(self.config, self._rngs)
         self._ep_return[:] = 0.0
+        self._life_start[:] = 0
         if self._base is not None:
             self._base.reset(self.config, self._state)
         return self._flat(self._observe())
@@ -156,28 +179,60 @@ class DownwashVecEnv(VecEnv):
         done_env = events.terminated | events.truncated
         dones = np.repeat(done_env, n)
         infos = [{} for _ in range(self.num_envs)]
+        changed = False
+        if self.respawn and self._state.collided.any():
+            changed = self._respawn(obs, dones, infos)
         ended = np.flatnonzero(done_env)
         if ended.size:
             elapsed = round(time.time() - self._t0, 6)
             for e in ended:
                 trunc = bool(events.truncated[e])
-                length = -(-int(self._state.steps[e]) // self.config.action_repeat)  # env steps
                 summary = engine.episode_summary(self.config, self._state, int(e))
                 for i in range(n):
                     infos[e * n + i] = {
                         "terminal_observation": obs[e, i].copy(),
                         "TimeLimit.truncated": trunc,
-                        "episode": {"r": float(self._ep_return[e, i]), "l": length,
-                                    "t": elapsed},
+                        "episode": {"r": float(self._ep_return[e, i]),
+                                    "l": self._life_length(e, i), "t": elapsed},
                         "episode_stats": summary,
                     }
             fresh = engine.reset(self.config, [self._rngs[e] for e in ended])
             self._state = replace_episodes(self._state, fresh, ended)
             self._ep_return[ended] = 0.0
+            self._life_start[ended] = 0
             if self._base is not None:
                 self._base.reset(self.config, self._state)
-            obs[ended] = self._observe()[ended]
+            changed = True
+        if changed:
+            obs = self._observe()
         return self._flat(obs), reward.reshape(-1).astype(np.float32), dones, infos
+
+    def _life_length(self, e: int, i: int) -> int:
+        """Env steps UAV i of copy e has flown in its current life (its episode)."""
+        flown = int(self._state.steps[e] - self._life_start[e, i])
+        return -(-flown // self.config.action_repeat)
+
+    def _respawn(self, obs: np.ndarray, dones: np.ndarray, infos: list) -> bool:
+        """Return the collided UAVs of running copies to their starts; their slots end
+        a life (``done``, terminal observation, Monitor-style ``episode``). Returns
+        whether any UAV was returned."""
+        state, back = engine.respawn(self.config, self._state, self._state.collided)
+        if not back.any():
+            return False
+        elapsed = round(time.time() - self._t0, 6)
+        n = self.n_uavs
+        for e, i in zip(*np.nonzero(back), strict=True):
+            slot = int(e) * n + int(i)
+            dones[slot] = True
+            infos[slot] = {"terminal_observation": obs[e, i].copy(),
+                           "TimeLimit.truncated": False,
+                           "episode": {"r": float(self._ep_return[e, i]),
+                                       "l": self._life_length(e, i), "t": elapsed},
+                           "respawned": True}
+        self._state = state
+        self._ep_return[back] = 0.0
+        self._life_start[back] = state.steps[:, None].repeat(n, axis=1)[back]
+        return True
 
     def _observe(self) -> np.ndarray:
         """``(B, N, D)`` observations; with a residual, the planner's action appended."""

@@ -89,6 +89,11 @@ class TrainArgs:
     the success reward is almost never seen: plain PPO on the paper scenario's 4-UAV
     crossing succeeded in 0 of 50 held-out episodes after 2 M agent-steps off and in
     41 of 50 on (docs/RL.md)"""
+    respawn_collided: bool = False
+    """in training, a collision ends only the collided UAVs' lives: they return to their
+    starts and fly again while the episode goes on (terminate_on_collision is then off
+    for training). One collision no longer ends the samples of every UAV of a 20-UAV
+    episode (docs/RL.md, "Respawning collided UAVs")"""
     residual_base: str = ""
     """train a correction on top of this planner (orca, orca_jet, flocking, nav); "" for none"""
     residual_scale: float = 0.5
@@ -175,7 +180,8 @@ class TrainArgs:
         check_choice(own, "critic", self.critic, CRITICS)
 
     def env_config(self, training: bool = False) -> EnvConfig:
-        """The evaluation config; ``training=True`` applies ``terminate_on_collision``.
+        """The evaluation config; ``training=True`` applies ``terminate_on_collision``
+        (off with ``respawn_collided``).
 
         Built like every other door's (:func:`dwenv.overrides.build_config`): the run's own
         fields, then ``env`` over them, validated by ``EnvConfig``. Held-out evaluations
@@ -192,7 +198,8 @@ class TrainArgs:
                     arrival_rule=self.arrival_rule, reward=dict(self.reward),
                     n_neighbors=self.n_neighbors, neighbor_metric=self.neighbor_metric,
                     action_repeat=self.action_repeat,
-                    terminate_on_collision=self.terminate_on_collision)
+                    terminate_on_collision=self.terminate_on_collision
+                    and not self.respawn_collided)
         over = dict(self.env)
         if not training:
             over["terminate_on_collision"] = True
@@ -439,7 +446,8 @@ def main(argv=None, prog: str | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     config = args.env_config()
     venv = DownwashVecEnv(args.env_config(training=True), n_envs=args.n_envs,
-                          residual=args.residual(), critic=args.critic == "central")
+                          residual=args.residual(), critic=args.critic == "central",
+                          respawn=args.respawn_collided)
     venv.seed(args.seed)
     latest = resume_point(out) if args.resume else None
     if latest is not None:

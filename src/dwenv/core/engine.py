@@ -270,6 +270,51 @@ def pairs_per_episode(episode_of_pair: np.ndarray, batch: int) -> np.ndarray:
     return np.bincount(episode_of_pair, minlength=batch).astype(np.int64)
 
 
+def respawn(config: EnvConfig, state: EnvState, want: np.ndarray) -> tuple[EnvState, np.ndarray]:
+    """Return the UAVs ``want`` (``(B, N)`` bool) to their starts, hovering level at rest,
+    to fly to their goals again: a training door (``DownwashVecEnv(respawn=True)``) that
+    lets one collision end only the collided UAVs' lives while the episode goes on.
+
+    A UAV whose start is in body contact with another UAV (where that one is now, or its
+    own start if it respawns too) waits where it is and is not returned. A returned UAV
+    starts over: not collided, not arrived (unless its start is its goal), its ground
+    crash forgotten. The episode's clock, its other UAVs and its counts (``collisions``,
+    path lengths, exposure) go on. Episodes that have ended are left as they are.
+
+    Returns:
+        ``(state, returned)``: the new state and the ``(B, N)`` mask of returned UAVs.
+    """
+    want = np.asarray(want, dtype=bool) & ~state.done[:, None]
+    if not want.any():
+        return state, want
+    w3 = want[..., None]
+    pos = np.where(w3, state.start, state.uav.pos)
+    blocked = np.zeros_like(want)
+    pairs = _collisions(config, pos)
+    for k in (1, 2):
+        blocked[pairs[:, 0], pairs[:, k]] = True
+    back = want & ~blocked
+    if not back.any():
+        return state, back
+    b3, b2 = back[..., None], back
+    uav = state.uav
+    pos = np.where(b3, state.start, uav.pos)
+    uav = UAVState(pos=pos, vel=np.where(b3, 0.0, uav.vel),
+                   att=np.where(b3, 0.0, uav.att), att_rate=np.where(b3, 0.0, uav.att_rate))
+    dist = np.where(b2, np.linalg.norm(state.goal - state.start, axis=-1), state.dist)
+    home = dist <= config.arrival_tol
+    arrived = np.where(b2, home, state.arrived)
+    arrival_time = np.where(b2, np.where(home, state.t[:, None], np.nan), state.arrival_time)
+    stats = replace(state.stats, ground=state.stats.ground & ~b2,
+                    dw_ref_z=np.where(b2, np.nan, state.stats.dw_ref_z))
+    new = replace(state, uav=uav, thrust=np.where(b2, config.quad.g, state.thrust),
+                  dw_lin=np.where(b3, 0.0, state.dw_lin),
+                  in_jet=jet_hits(pos, uav.rot, config.downwash_params), dist=dist,
+                  arrived=arrived, arrival_time=arrival_time,
+                  collided=state.collided & ~b2, stats=stats)
+    return new, back
+
+
 def episode_summary(config: EnvConfig, state: EnvState, b: int) -> dict:
     """The statistics of episode ``b`` as plain Python values (for ``infos``, CSV, JSON).
 
