@@ -128,6 +128,31 @@ def test_saved_residual_keeps_the_shape_its_planner_was_trained_with():
         [r["path_length"] for r in on_cyl.records]
 
 
+def test_saved_residual_keeps_its_planner_horizon_rule():
+    pytest.importorskip("stable_baselines3")
+    from dwenv.core.observation import obs_dim
+    from dwenv.learned import SB3Policy, residual_spec
+    from dwenv.training import TrainArgs
+
+    base = {"scenario": "paper", "residual_base": "orca_jet", "residual_scale": 0.5}
+    assert residual_spec(base).rule == "paper"  # saved before the field existed
+    spec = residual_spec({**base, "residual_rule": "vehicle"})
+    assert spec.rule == "vehicle"
+    assert TrainArgs(residual_base="orca_jet", residual_rule="vehicle").residual() == \
+        ResidualSpec("orca_jet", 0.5, rule="vehicle")
+    with pytest.raises(ValueError, match="ResidualSpec.rule"):
+        TrainArgs(residual_base="orca_jet", residual_rule="fast")
+    # a zero residual flies the rule's planner, which differs from the other rule's
+    cfg = EnvConfig(**SMALL)
+    learned = evaluate(SB3Policy(ZeroModel(obs_dim(cfg) + 3), residual=spec), cfg, 3, 7,
+                       progress=False)
+    vehicle = evaluate(make_policy("orca_jet", rule="vehicle"), cfg, 3, 7, progress=False)
+    paper = evaluate(make_policy("orca_jet", rule="paper"), cfg, 3, 7, progress=False)
+    paths = [r["path_length"] for r in learned.records]
+    assert paths == [r["path_length"] for r in vehicle.records]
+    assert paths != [r["path_length"] for r in paper.records]
+
+
 def test_saved_model_observes_as_it_was_trained():
     pytest.importorskip("stable_baselines3")
     from dwenv.core.observation import obs_dim

@@ -35,7 +35,8 @@ def training_args(model_path) -> dict | None:
 
 def residual_spec(args: dict | None) -> ResidualSpec | None:
     """The residual a model was trained as, from its training arguments: the planner, the
-    scale and the interaction shape the planner flew with."""
+    scale, the horizon rule (``"paper"`` for models saved before the field existed) and
+    the interaction shape the planner flew with."""
     if not args or not args.get("residual_base"):
         return None
     shape = None
@@ -43,7 +44,8 @@ def residual_spec(args: dict | None) -> ResidualSpec | None:
         default = Shape()
         shape = Shape(args["shape"], args.get("r_alpha", default.r_alpha),
                       args.get("h_alpha", default.h_alpha))
-    return ResidualSpec(args["residual_base"], args.get("residual_scale", 0.5), shape)
+    return ResidualSpec(args["residual_base"], args.get("residual_scale", 0.5), shape,
+                        rule=args.get("residual_rule", "paper"))
 
 
 OBSERVATION_FIELDS = ("n_neighbors", "neighbor_metric")

@@ -98,6 +98,9 @@ class TrainArgs:
     """train a correction on top of this planner (orca, orca_jet, flocking, nav); "" for none"""
     residual_scale: float = 0.5
     """largest residual correction per action component (1 = a_max)"""
+    residual_rule: str = "paper"
+    """the residual's planner horizons: "paper" (the committed models') or "vehicle"
+    (docs/BASELINES.md, "Planner horizons"; the generalisation set's orca_jet)"""
     curriculum: list = field(default_factory=list)
     """stages, easy first: [{"until": agent-steps, "mix": [EnvConfig overrides, ...]}, ...];
     each block of curriculum_block rollouts flies one config of its stage's mix (drawn by
@@ -178,6 +181,7 @@ class TrainArgs:
                 left = "(" if lo_open else "["
                 raise ValueError(f"{own}.{name} = {value!r}: must be in {left}{lo:g}, {hi:g}]")
         check_choice(own, "critic", self.critic, CRITICS)
+        self.residual()  # a bad planner, scale or rule is refused here
 
     def env_config(self, training: bool = False) -> EnvConfig:
         """The evaluation config; ``training=True`` applies ``terminate_on_collision``
@@ -215,7 +219,9 @@ class TrainArgs:
         return build_stages(self.curriculum, *self._layers(True), slots=slots)
 
     def residual(self) -> ResidualSpec | None:
-        return ResidualSpec(self.residual_base, self.residual_scale) if self.residual_base else None
+        if not self.residual_base:
+            return None
+        return ResidualSpec(self.residual_base, self.residual_scale, rule=self.residual_rule)
 
 
 def parse_args(argv=None, prog: str | None = None) -> TrainArgs:
