@@ -47,7 +47,7 @@ def test_sb3_module_without_sb3_names_the_extra(monkeypatch):
 def test_committed_models_resolve_by_name_and_bad_names_list_them(tmp_path):
     from dwenv.models import MODELS_DIR, available, resolve
 
-    assert available() == ["residual_orca_jet_sphere", "residual_orca_sphere"]
+    assert available() == ["ppo_paper4", "residual_orca_jet_sphere", "residual_orca_sphere"]
     for name in available():
         zip_ = resolve(name)
         assert zip_ == MODELS_DIR / f"{name}.zip" and zip_.stat().st_size < 5_000_000
@@ -75,6 +75,23 @@ def installed(tmp_path_factory):
                     str(root / "site"), str(wheel)], check=True, capture_output=True,
                    timeout=300)
     return wheel, root / "site", root
+
+
+def test_plain_model_flies_as_trained():
+    """Model (b), plain PPO: no residual, 20 Hz, and it flies its own 4-UAV stage."""
+    pytest.importorskip("stable_baselines3")
+    from dwenv import EnvConfig
+    from dwenv.evaluation import evaluate
+    from dwenv.learned import SB3Policy, training_args
+
+    pol = SB3Policy("ppo_paper4")
+    assert pol.residual is None and pol.action_repeat == 5
+    args = training_args("ppo_paper4")
+    cfg = EnvConfig.from_kwargs(scenario=args["scenario"],
+                                scenario_params=args["scenario_params"])
+    res = evaluate(pol, cfg, 10, 300_000, progress=False)
+    # 83% of 200 held-out episodes from this seed (models/README.md)
+    assert res.aggregates["success_rate"] >= 0.6
 
 
 def test_wheel_holds_the_data_the_models_and_the_baselines(installed):
