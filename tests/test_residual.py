@@ -153,6 +153,60 @@ def test_saved_residual_keeps_its_planner_horizon_rule():
     assert paths != [r["path_length"] for r in paper.records]
 
 
+def test_goal_fade_hands_the_final_approach_to_the_planner():
+    cfg = EnvConfig(**SMALL)
+    state = engine.reset(cfg, [np.random.default_rng(3)])
+    spec = ResidualSpec("orca_jet", 0.5, goal_fade=0.3)
+    assert ResidualSpec("orca_jet", 0.5).weight(state) is None
+    w = spec.weight(state)
+    np.testing.assert_array_equal(w, np.minimum(1.0, state.dist / 0.3))
+    base = np.full((1, 4, 3), 0.2)
+    res = np.full((1, 4, 3), 3.0)  # clipped to 1 before it is scaled and faded
+    w = np.array([[0.0, 0.5, 1.0, 1.0]])
+    out = combine(base, res, 0.5, w)
+    np.testing.assert_allclose(out[0, :, 0], [0.2, 0.45, 0.7, 0.7])
+    np.testing.assert_array_equal(combine(base, res, 0.5), combine(base, res, 0.5, np.ones((1, 4))))
+    for bad in (-0.1, float("nan"), True):
+        with pytest.raises(ValueError, match="goal_fade"):
+            ResidualSpec("orca", 0.5, goal_fade=bad)
+
+
+def test_saved_goal_fade_is_flown():
+    pytest.importorskip("stable_baselines3")
+    from dwenv.core.observation import obs_dim
+    from dwenv.learned import SB3Policy, residual_spec
+    from dwenv.training import TrainArgs
+
+    base = {"scenario": "paper", "residual_base": "orca", "residual_scale": 0.5}
+    assert residual_spec(base).goal_fade == 0.0
+    spec = residual_spec({**base, "residual_goal_fade": 0.3})
+    assert spec.goal_fade == 0.3
+    assert TrainArgs(residual_base="orca", residual_goal_fade=0.3).residual().goal_fade == 0.3
+
+    class Push(ZeroModel):  # a constant full correction along +x
+        def predict(self, obs, deterministic=True):
+            out = np.zeros((obs.shape[0], 3), dtype=np.float32)
+            out[:, 0] = 1.0
+            return out, None
+
+    import dataclasses
+
+    cfg = EnvConfig(**SMALL)
+    state = engine.reset(cfg, [np.random.default_rng(3)])
+    # two UAVs inside the fade (one at its goal), two outside
+    state = dataclasses.replace(state, dist=np.array([[0.0, 0.15, 0.6, 2.0]]))
+    d = obs_dim(cfg) + 3
+    pol = SB3Policy(Push(d), residual=spec)
+    pol.reset(cfg, state)
+    planner = make_policy("orca", rule="paper")
+    planner.reset(cfg, state)
+    want = np.clip(planner.act(cfg, state) + [0.5, 0, 0] * np.minimum(
+        1.0, state.dist / 0.3)[..., None], -1, 1)
+    got = pol.act(cfg, state)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(got[0, 0], planner.act(cfg, state)[0, 0])  # at its goal
+
+
 def test_saved_model_observes_as_it_was_trained():
     pytest.importorskip("stable_baselines3")
     from dwenv.core.observation import obs_dim

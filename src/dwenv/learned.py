@@ -35,8 +35,8 @@ def training_args(model_path) -> dict | None:
 
 def residual_spec(args: dict | None) -> ResidualSpec | None:
     """The residual a model was trained as, from its training arguments: the planner, the
-    scale, the horizon rule (``"paper"`` for models saved before the field existed) and
-    the interaction shape the planner flew with."""
+    scale, the horizon rule (``"paper"`` for models saved before the field existed), the
+    goal fade (0 for those) and the interaction shape the planner flew with."""
     if not args or not args.get("residual_base"):
         return None
     shape = None
@@ -45,7 +45,8 @@ def residual_spec(args: dict | None) -> ResidualSpec | None:
         shape = Shape(args["shape"], args.get("r_alpha", default.r_alpha),
                       args.get("h_alpha", default.h_alpha))
     return ResidualSpec(args["residual_base"], args.get("residual_scale", 0.5), shape,
-                        rule=args.get("residual_rule", "paper"))
+                        rule=args.get("residual_rule", "paper"),
+                        goal_fade=args.get("residual_goal_fade", 0.0))
 
 
 OBSERVATION_FIELDS = ("n_neighbors", "neighbor_metric")
@@ -187,5 +188,5 @@ class SB3Policy:
         act, _ = self.model.predict(obs.reshape(b * n, d), deterministic=self.deterministic)
         act = np.asarray(act, dtype=np.float64).reshape(b, n, 3)
         if base is not None:
-            return combine(base, act, self.residual.scale)
+            return combine(base, act, self.residual.scale, self.residual.weight(state))
         return np.clip(act, -1.0, 1.0)

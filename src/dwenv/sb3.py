@@ -171,7 +171,8 @@ class DownwashVecEnv(VecEnv):
         b, n = self.n_copies, self.n_uavs
         act = act.reshape(b, n, 3)
         if self._base is not None:
-            act = combine(self._base_act, act, self.residual.scale)
+            act = combine(self._base_act, act, self.residual.scale,
+                          self.residual.weight(self._state))
         self._state, reward, events = engine.step(self.config, self._state, act,
                                                   self.reward_fn)
         self._ep_return += reward

@@ -98,6 +98,9 @@ class TrainArgs:
     """train a correction on top of this planner (orca, orca_jet, flocking, nav); "" for none"""
     residual_scale: float = 0.5
     """largest residual correction per action component (1 = a_max)"""
+    residual_goal_fade: float = 0.0
+    """distance to the goal (m) within which the residual's correction fades to zero at
+    the goal, so the planner alone lands the UAV; 0 for no fade (docs/RL.md)"""
     residual_rule: str = "paper"
     """the residual's planner horizons: "paper" (the committed models') or "vehicle"
     (docs/BASELINES.md, "Planner horizons"; the generalisation set's orca_jet)"""
@@ -221,7 +224,8 @@ class TrainArgs:
     def residual(self) -> ResidualSpec | None:
         if not self.residual_base:
             return None
-        return ResidualSpec(self.residual_base, self.residual_scale, rule=self.residual_rule)
+        return ResidualSpec(self.residual_base, self.residual_scale, rule=self.residual_rule,
+                            goal_fade=self.residual_goal_fade)
 
 
 def parse_args(argv=None, prog: str | None = None) -> TrainArgs:
