@@ -47,7 +47,8 @@ def test_sb3_module_without_sb3_names_the_extra(monkeypatch):
 def test_committed_models_resolve_by_name_and_bad_names_list_them(tmp_path):
     from dwenv.models import MODELS_DIR, available, resolve
 
-    assert available() == ["ppo_paper4", "residual_orca_jet_sphere", "residual_orca_sphere"]
+    assert available() == ["ppo_paper4", "residual_orca_jet_fade", "residual_orca_jet_sphere",
+                           "residual_orca_sphere"]
     for name in available():
         zip_ = resolve(name)
         assert zip_ == MODELS_DIR / f"{name}.zip" and zip_.stat().st_size < 5_000_000
@@ -75,6 +76,20 @@ def installed(tmp_path_factory):
                     str(root / "site"), str(wheel)], check=True, capture_output=True,
                    timeout=300)
     return wheel, root / "site", root
+
+
+def test_faded_model_is_model_a_with_the_goal_fade():
+    """The same weights as residual_orca_jet_sphere, flown with a 0.3 m goal fade."""
+    pytest.importorskip("stable_baselines3")
+    from dwenv.learned import SB3Policy
+    from dwenv.models import resolve
+
+    assert resolve("residual_orca_jet_fade").read_bytes() == \
+        resolve("residual_orca_jet_sphere").read_bytes()
+    faded, plain = SB3Policy("residual_orca_jet_fade"), SB3Policy("residual_orca_jet_sphere")
+    assert faded.residual.goal_fade == 0.3 and plain.residual.goal_fade == 0.0
+    assert faded.residual.base == plain.residual.base == "orca_jet"
+    assert faded.residual.base_shape == plain.residual.base_shape
 
 
 def test_plain_model_flies_as_trained():

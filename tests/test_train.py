@@ -171,3 +171,18 @@ def test_train_refuses_a_bad_override_before_any_work(tmp_path, flag, message):
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and message in res.stderr
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "train" / "configs").glob("*.json")),
+                         ids=lambda p: p.name)
+def test_shipped_training_configs_parse_and_build_their_curricula(path):
+    from dwenv.training import parse_args
+
+    args = parse_args(["--config", str(path)])
+    assert args.env_config(training=True).n_uavs == 20  # the paper scenario's slots
+    stages = args.stages()
+    assert stages and all(s.mix for s in stages)
+    if args.respawn_collided:
+        assert args.env_config(training=True).terminate_on_collision is False
+    if args.init_from:
+        assert (ROOT / args.init_from).is_file()
