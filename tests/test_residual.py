@@ -140,8 +140,12 @@ def test_saved_residual_keeps_its_planner_horizon_rule():
     assert spec.rule == "vehicle"
     assert TrainArgs(residual_base="orca_jet", residual_rule="vehicle").residual() == \
         ResidualSpec("orca_jet", 0.5, rule="vehicle")
-    with pytest.raises(ValueError, match="ResidualSpec.rule"):
+    with pytest.raises(ValueError, match="residual_rule"):
         TrainArgs(residual_base="orca_jet", residual_rule="fast")
+    with pytest.raises(ValueError, match="residual_rule"):
+        TrainArgs(residual_rule="fast")  # refused even without a residual
+    with pytest.raises(ValueError, match=r"residual_goal_fade = -0.1: must be in \[0, inf\]"):
+        TrainArgs(residual_goal_fade=-0.1)
     # a zero residual flies the rule's planner, which differs from the other rule's
     cfg = EnvConfig(**SMALL)
     learned = evaluate(SB3Policy(ZeroModel(obs_dim(cfg) + 3), residual=spec), cfg, 3, 7,

@@ -45,6 +45,7 @@ from dwenv.overrides import (  # noqa: E402
     merge,
     parse_sets,
 )
+from dwenv.policy import PLANNER_RULES  # noqa: E402
 from dwenv.provenance import dumps, provenance, write_json  # noqa: E402
 from dwenv.residual import ResidualSpec  # noqa: E402
 from dwenv.sb3 import DownwashVecEnv  # noqa: E402
@@ -175,7 +176,8 @@ class TrainArgs:
             check_int(own, name, getattr(self, name), lo)
         ranges = (("learning_rate", 0.0, math.inf, False), ("gamma", 0.0, 1.0, True),
                   ("gae_lambda", 0.0, 1.0, False), ("clip_range", 0.0, 1.0, True),
-                  ("target_kl", 0.0, math.inf, False), ("ent_coef", 0.0, math.inf, False))
+                  ("target_kl", 0.0, math.inf, False), ("ent_coef", 0.0, math.inf, False),
+                  ("residual_goal_fade", 0.0, math.inf, False))
         for name, lo, hi, lo_open in ranges:
             value = getattr(self, name)
             ok = isinstance(value, (int, float)) and not isinstance(value, bool) and \
@@ -184,7 +186,8 @@ class TrainArgs:
                 left = "(" if lo_open else "["
                 raise ValueError(f"{own}.{name} = {value!r}: must be in {left}{lo:g}, {hi:g}]")
         check_choice(own, "critic", self.critic, CRITICS)
-        self.residual()  # a bad planner, scale or rule is refused here
+        check_choice(own, "residual_rule", self.residual_rule, PLANNER_RULES)
+        self.residual()  # a bad planner or scale is refused here
 
     def env_config(self, training: bool = False) -> EnvConfig:
         """The evaluation config; ``training=True`` applies ``terminate_on_collision``
