@@ -35,20 +35,22 @@ from dwenv.core import engine
 from dwenv.core.critic import critic_dim, critic_features
 from dwenv.core.observation import obs_dim, observe, observed_neighbors
 from dwenv.core.reward import default_reward
+from dwenv.core.state import STATE_TYPES
 from dwenv.residual import ResidualSpec, augment, combine
 
 
 def replace_episodes(state, fresh, idx: np.ndarray):
     """``state`` with the episodes ``idx`` replaced by the episodes of ``fresh`` (in order).
 
-    Works field by field on the nested state dataclasses, whose arrays all lead with B.
+    Works field by field on the nested state dataclasses, whose arrays all lead with B;
+    other fields (the jet parameters) are shared by every episode and kept.
     """
     changes = {}
     for f in dataclasses.fields(state):
         old, new = getattr(state, f.name), getattr(fresh, f.name)
-        if dataclasses.is_dataclass(old):
+        if isinstance(old, STATE_TYPES):
             changes[f.name] = replace_episodes(old, new, idx)
-        else:
+        elif isinstance(old, np.ndarray):
             arr = old.copy()
             arr[idx] = new
             changes[f.name] = arr

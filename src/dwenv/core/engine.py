@@ -16,7 +16,7 @@ from dwenv.config import EnvConfig
 from dwenv.core.neighbors import GRID_FROM, closest_within, pairs_within
 from dwenv.core.reward import default_reward
 from dwenv.core.state import EnvState, EpisodeStats
-from dwenv.physics import UAVState, jet_hits
+from dwenv.physics import UAVState
 from dwenv.physics import step as physics_step
 from dwenv.scenarios import ScenarioSample
 
@@ -54,7 +54,7 @@ def initial_state(config: EnvConfig, samples: list[ScenarioSample]) -> EnvState:
         uav=uav, start=start, goal=goal, hovering=hovering, t=np.zeros(b),
         steps=np.zeros(b, dtype=np.int64), thrust=np.full((b, n), config.quad.g),
         dw_lin=np.zeros((b, n, 3)),
-        in_jet=jet_hits(start, uav.rot, config.downwash_params),
+        jet_params=config.downwash_params,
         dist=dist, arrived=at_goal, arrival_time=np.where(at_goal, 0.0, np.nan),
         collided=np.zeros((b, n), dtype=bool), done=np.zeros(b, dtype=bool),
         success=np.zeros(b, dtype=bool), transition_time=np.full(b, np.nan), stats=stats)
@@ -250,7 +250,7 @@ def control_step(config: EnvConfig, state: EnvState, action: np.ndarray,
     )
     new = replace(
         state, uav=uav, t=t, steps=steps, thrust=np.where(lv, info.thrust, state.thrust),
-        dw_lin=dw_lin, in_jet=jet_hits(pos, uav.rot, config.downwash_params), dist=dist,
+        dw_lin=dw_lin, dist=dist,
         arrived=arrived, arrival_time=arrival_time, collided=collided, done=done,
         success=state.success | success_now,
         transition_time=np.where(success_now, t, state.transition_time), stats=stats)
@@ -309,7 +309,7 @@ def respawn(config: EnvConfig, state: EnvState, want: np.ndarray) -> tuple[EnvSt
                     dw_ref_z=np.where(b2, np.nan, state.stats.dw_ref_z))
     new = replace(state, uav=uav, thrust=np.where(b2, config.quad.g, state.thrust),
                   dw_lin=np.where(b3, 0.0, state.dw_lin),
-                  in_jet=jet_hits(pos, uav.rot, config.downwash_params), dist=dist,
+                  dist=dist,
                   arrived=arrived, arrival_time=arrival_time,
                   collided=state.collided & ~b2, stats=stats)
     return new, back

@@ -8,6 +8,7 @@ import numpy as np
 from dwenv.config import EnvConfig
 from dwenv.core.neighbors import GRID_FROM
 from dwenv.core.state import EnvState
+from dwenv.physics.downwash import in_jet_of
 
 SELF_FEATURES = ("vel_x", "vel_y", "vel_z", "goal_dx", "goal_dy", "goal_dz", "roll", "pitch",
                  "dw_x", "dw_y", "dw_z", "altitude")
@@ -89,10 +90,11 @@ def neighbor_vertical_scale(config: EnvConfig) -> float:
 
 
 @numba.njit(cache=True)
-def _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, in_jet, out):
+def _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, rot, hit_r2, tilt, out):
     """Fill ``out (B, N, obs_dim)`` float32: the own block, then per neighbour slot its
-    offset, relative velocity, whether this UAV lies in its jet and 1, each times the
-    slot's validity (computed in float64, then rounded, as numpy would)."""
+    offset, relative velocity, whether this UAV lies in its jet (the hit test of
+    :func:`~dwenv.physics.jet_hits`, for this pair only) and 1, each times the slot's
+    validity (computed in float64, then rounded, as numpy would)."""
     n_batch, n, k = idx.shape
     for b in range(n_batch):
         for i in range(n):
@@ -111,7 +113,8 @@ def _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, in_jet, out):
                 for a in range(3):
                     o[c + a] = (pos[b, j, a] - pos[b, i, a]) * w
                     o[c + 3 + a] = (vel[b, j, a] - vel[b, i, a]) * w
-                o[c + 6] = (1.0 if in_jet[b, j, i] else 0.0) * w
+                hit = valid[b, i, q] and in_jet_of(pos, rot, b, j, i, hit_r2, tilt)
+                o[c + 6] = (1.0 if hit else 0.0) * w
                 o[c + 7] = w
 
 
@@ -134,8 +137,9 @@ def observe(config: EnvConfig, state: EnvState, neighbors=None) -> np.ndarray:
     b, n, _ = pos.shape
     idx, valid = observed_neighbors(config, state) if neighbors is None else neighbors
     out = np.empty((b, n, obs_dim(config)), dtype=np.float32)
+    jet = state.jet_params
     _observe_kernel(pos, state.uav.vel, state.goal, state.uav.att, state.dw_lin, idx, valid,
-                    state.in_jet, out)
+                    state.uav.rot, jet.hit_radius**2, jet.tilt, out)
     return out
 
 

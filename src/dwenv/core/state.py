@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
-from dwenv.physics import UAVState
+from dwenv.physics import DownwashParams, UAVState, jet_hits
 
 
 @dataclass(frozen=True)
@@ -35,7 +36,7 @@ class EnvState:
     steps: np.ndarray  # (B,) int, control steps since reset
     thrust: np.ndarray  # (B, N) thrust per mass produced in the last step, m/s^2
     dw_lin: np.ndarray  # (B, N, 3) downwash acceleration felt in the last step, m/s^2
-    in_jet: np.ndarray  # (B, N, N) bool, [b, i, j]: UAV j is in UAV i's jet
+    jet_params: DownwashParams  # the downwash params whose hit test gives in_jet
     dist: np.ndarray  # (B, N) distance to goal, m
     arrived: np.ndarray  # (B, N) bool, has been within arrival_tol at least once
     arrival_time: np.ndarray  # (B, N) time of the first arrival, s (NaN: not yet)
@@ -44,6 +45,14 @@ class EnvState:
     success: np.ndarray  # (B,) bool, the episode ended in success
     transition_time: np.ndarray  # (B,) time of success, s (NaN: none)
     stats: EpisodeStats
+
+    @functools.cached_property
+    def in_jet(self) -> np.ndarray:
+        """``(B, N, N)`` bool, ``[b, i, j]``: UAV j is in UAV i's jet
+        (:func:`~dwenv.physics.jet_hits`), computed when first asked for: the env's own
+        step needs it only for the observed neighbours, which the observation tests
+        directly."""
+        return jet_hits(self.uav.pos, self.uav.rot, self.jet_params)
 
     @property
     def batch_size(self) -> int:
@@ -54,15 +63,19 @@ class EnvState:
         return self.goal.shape[1]
 
 
+STATE_TYPES = (UAVState, EpisodeStats, EnvState)  # nested per-episode containers
+
+
 def take_episodes(obj, idx):
     """The episodes ``idx`` of a batched state (any of these dataclasses): every array's
-    leading batch dimension indexed by ``idx``, nested states likewise."""
+    leading batch dimension indexed by ``idx``, nested states likewise; other fields (the
+    jet parameters) are shared by every episode and kept."""
     import dataclasses
 
     changes = {}
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
-        if dataclasses.is_dataclass(value):
+        if isinstance(value, STATE_TYPES):
             changes[f.name] = take_episodes(value, idx)
         elif isinstance(value, np.ndarray):
             changes[f.name] = value[idx]

@@ -419,18 +419,23 @@ def _jet_hits_kernel(pos, rot, hit_r2, tilt, use_grid, hits):
                     use_cand = True
             for q in range(m):
                 j = cand[q] if use_cand else q
-                if j == i:
-                    continue
-                ex = pos[b, j, 0] - pos[b, i, 0]
-                ey = pos[b, j, 1] - pos[b, i, 1]
-                ez = pos[b, j, 2] - pos[b, i, 2]
-                if tilt:  # eq. 9 in UAV i's body frame
-                    dz = rot[b, i, 0, 2] * ex + rot[b, i, 1, 2] * ey + rot[b, i, 2, 2] * ez
-                    dx = rot[b, i, 0, 0] * ex + rot[b, i, 1, 0] * ey + rot[b, i, 2, 0] * ez
-                    dy = rot[b, i, 0, 1] * ex + rot[b, i, 1, 1] * ey + rot[b, i, 2, 1] * ez
-                else:
-                    dx, dy, dz = ex, ey, ez
-                hits[b, i, j] = dz < 0.0 and dx * dx + dy * dy < hit_r2
+                if j != i:
+                    hits[b, i, j] = in_jet_of(pos, rot, b, i, j, hit_r2, tilt)
+
+
+@numba.njit(cache=True, inline="always")
+def in_jet_of(pos, rot, b, i, j, hit_r2, tilt):
+    """Whether UAV j of episode b lies in UAV i's jet (the test of :func:`jet_hits`)."""
+    ex = pos[b, j, 0] - pos[b, i, 0]
+    ey = pos[b, j, 1] - pos[b, i, 1]
+    ez = pos[b, j, 2] - pos[b, i, 2]
+    if tilt:  # eq. 9 in UAV i's body frame
+        dz = rot[b, i, 0, 2] * ex + rot[b, i, 1, 2] * ey + rot[b, i, 2, 2] * ez
+        dx = rot[b, i, 0, 0] * ex + rot[b, i, 1, 0] * ey + rot[b, i, 2, 0] * ez
+        dy = rot[b, i, 0, 1] * ex + rot[b, i, 1, 1] * ey + rot[b, i, 2, 1] * ez
+    else:
+        dx, dy, dz = ex, ey, ez
+    return dz < 0.0 and dx * dx + dy * dy < hit_r2
 
 
 def _check_shapes(pos, rot, thrust=None):

@@ -14,6 +14,7 @@ import functools
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from dwenv.physics.downwash import downwash_effect
@@ -56,6 +57,27 @@ class StepInfo:
     dw_ang: np.ndarray  # (..., N, 2) downwash roll/pitch angular acceleration, rad/s^2
 
 
+@numba.njit(cache=True, inline="always")
+def _tilt_limited(ax, ay, az, g, tan_tilt):
+    """One UAV's :func:`limit_tilt`: ``(ax, ay, az + g)`` with its horizontal part scaled
+    to the tilt limit (the same operations as the numpy form, so the same bits)."""
+    vz = az + g
+    horizontal = math.hypot(ax, ay)
+    allowed = (vz if vz > 0.0 else 0.0) * tan_tilt
+    if horizontal > allowed:
+        scale = allowed / max(horizontal, 1e-300)
+        ax *= scale
+        ay *= scale
+    return ax, ay, vz
+
+
+@numba.njit(cache=True)
+def _limit_tilt_kernel(acc, g, tan_tilt, out):
+    for i in range(acc.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = _tilt_limited(acc[i, 0], acc[i, 1], acc[i, 2], g,
+                                                        tan_tilt)
+
+
 def limit_tilt(acc_cmd: np.ndarray, quad: QuadrotorParams) -> np.ndarray:
     """Desired specific thrust vector ``a_cmd + g e3`` with its tilt limited.
 
@@ -69,15 +91,28 @@ def limit_tilt(acc_cmd: np.ndarray, quad: QuadrotorParams) -> np.ndarray:
     Returns:
         ``(..., 3)`` the limited specific thrust vector, m/s^2.
     """
-    want = np.array(acc_cmd, dtype=np.float64)
-    want[..., 2] += quad.g
-    vertical = want[..., 2]
-    horizontal = np.hypot(want[..., 0], want[..., 1])
-    allowed = np.maximum(vertical, 0.0) * np.tan(quad.tilt_max)
-    scale = np.where(horizontal > allowed, allowed / np.maximum(horizontal, 1e-300), 1.0)
-    want[..., 0] *= scale
-    want[..., 1] *= scale
-    return want
+    acc = np.ascontiguousarray(acc_cmd, dtype=np.float64)
+    out = np.empty(acc.shape)
+    _limit_tilt_kernel(acc.reshape(-1, 3), quad.g, _tan(quad.tilt_max), out.reshape(-1, 3))
+    return out
+
+
+@functools.lru_cache(maxsize=16)
+def _tan(angle: float) -> float:
+    return float(np.tan(angle))
+
+
+@numba.njit(cache=True, inline="always")
+def _thrust(rot, i, wx, wy, wz, t_min, t_max):
+    """Eq. 2 per unit mass for UAV ``i`` of ``rot (M, 3, 3)``, clipped to the bounds."""
+    t = rot[i, 0, 2] * wx + rot[i, 1, 2] * wy + rot[i, 2, 2] * wz
+    return min(max(t, t_min), t_max)
+
+
+@numba.njit(cache=True)
+def _thrust_kernel(want, rot, t_min, t_max, out):
+    for i in range(want.shape[0]):
+        out[i] = _thrust(rot, i, want[i, 0], want[i, 1], want[i, 2], t_min, t_max)
 
 
 def collective_thrust(want: np.ndarray, rot: np.ndarray, quad: QuadrotorParams) -> np.ndarray:
@@ -87,9 +122,51 @@ def collective_thrust(want: np.ndarray, rot: np.ndarray, quad: QuadrotorParams) 
         want: ``(..., 3)`` desired specific thrust vector (from :func:`limit_tilt`).
         rot: ``(..., 3, 3)`` current body->world rotation.
     """
-    axis = rot[..., :, 2]  # R_IB e3, the thrust axis in world
-    t = np.einsum("...k,...k->...", axis, want)  # eq. 2
-    return np.clip(t, quad.thrust_min, quad.thrust_max)
+    want = np.ascontiguousarray(want, dtype=np.float64)
+    rot = np.ascontiguousarray(np.broadcast_to(rot, want.shape[:-1] + (3, 3)),
+                               dtype=np.float64)
+    out = np.empty(want.shape[:-1])
+    _thrust_kernel(want.reshape(-1, 3), rot.reshape(-1, 3, 3), quad.thrust_min,
+                   quad.thrust_max, out.reshape(-1))
+    return out
+
+
+@numba.njit(cache=True)
+def _command_kernel(acc, g, tan_tilt, want, axis):
+    """:func:`limit_tilt` into ``want (M, 3)``, and the setpoint's axis (``want`` with its
+    vertical part at least 1e-12: level when no upward thrust is wanted) into ``axis``."""
+    for i in range(acc.shape[0]):
+        wx, wy, wz = _tilt_limited(acc[i, 0], acc[i, 1], acc[i, 2], g, tan_tilt)
+        want[i, 0] = axis[i, 0] = wx
+        want[i, 1] = axis[i, 1] = wy
+        want[i, 2] = wz
+        axis[i, 2] = max(wz, 1e-12)
+
+
+@numba.njit(cache=True)
+def _thrust_substep(want, rot, t_min, t_max, thrust):
+    for i in range(want.shape[0]):
+        thrust[i] = _thrust(rot, i, want[i, 0], want[i, 1], want[i, 2], t_min, t_max)
+
+
+@numba.njit(cache=True)
+def _integrate_kernel(pos, vel, att, rate, thrust, rot, dw_lin, dw_ang, setpoint, g, h, w2,
+                      damp, point, acc):
+    """One semi-implicit Euler substep in place: ``acc = T/m R e3 + a_dw - g e3``, then
+    velocity, position, and (unless ``point``) the attitude oscillator."""
+    for i in range(pos.shape[0]):
+        for a in range(3):
+            acc[i, a] = thrust[i] * rot[i, a, 2] + dw_lin[i, a]
+        acc[i, 2] -= g
+        for a in range(3):
+            vel[i, a] = vel[i, a] + acc[i, a] * h
+            pos[i, a] = pos[i, a] + vel[i, a] * h
+        if point:
+            continue
+        for a in range(2):
+            att_acc = w2 * (setpoint[i, a] - att[i, a]) - damp * rate[i, a] + dw_ang[i, a]
+            rate[i, a] = rate[i, a] + att_acc * h
+            att[i, a] = att[i, a] + rate[i, a] * h
 
 
 def attitude_step_bound(zeta: float) -> float:
@@ -150,35 +227,44 @@ def step(state: UAVState, acc_cmd, dt: float, quad: QuadrotorParams,
     acc_cmd = np.asarray(acc_cmd, dtype=np.float64)
     if acc_cmd.shape != state.pos.shape:
         raise ValueError(f"acc_cmd has shape {acc_cmd.shape}: expected {state.pos.shape}")
-    want = limit_tilt(acc_cmd, quad)
-    axis = want.copy()
-    axis[..., 2] = np.maximum(axis[..., 2], 1e-12)  # level when no upward thrust is wanted
+    lead = state.pos.shape[:-1]
+    m = int(np.prod(lead, dtype=np.int64))
+    want = np.empty((m, 3))
+    axis = np.empty((m, 3))
+    _command_kernel(np.ascontiguousarray(acc_cmd).reshape(m, 3), quad.g, _tan(quad.tilt_max),
+                    want, axis)
     setpoint = attitude_from_axis(axis)
     h = dt / substeps
     w2 = quad.att_omega**2
     damp = 2.0 * quad.att_zeta * quad.att_omega
-    pos, vel, att, rate = state.pos, state.vel, state.att, state.att_rate
+    # flat (M, ...) copies, integrated in place
+    pos = np.array(state.pos, dtype=np.float64).reshape(m, 3)
+    vel = np.array(state.vel, dtype=np.float64).reshape(m, 3)
     if point:  # eq. 19's point mass: the attitude is the setpoint at once, nothing lags
-        att, rate = setpoint, np.zeros_like(setpoint)
+        att, rate = setpoint.copy(), np.zeros_like(setpoint)
+    else:
+        att = np.array(state.att, dtype=np.float64).reshape(m, 2)
+        rate = np.array(state.att_rate, dtype=np.float64).reshape(m, 2)
+    acc = np.empty((m, 3))
+    zeros_lin = zeros_ang = None
     for k in range(substeps):
         # the state's own rotation first (computed once, e.g. for the env's jet test)
-        rot = state.rot if k == 0 and not point else rotation_matrix(att)
-        thrust = collective_thrust(want, rot, quad)
+        rot = state.rot.reshape(m, 3, 3) if k == 0 and not point else rotation_matrix(att)
+        thrust = np.empty(m)
+        _thrust_substep(want, rot, quad.thrust_min, quad.thrust_max, thrust)
         if downwash is None:
-            dw_lin = np.zeros_like(pos)
-            dw_ang = np.zeros_like(att)
+            if zeros_lin is None:
+                zeros_lin, zeros_ang = np.zeros((m, 3)), np.zeros((m, 2))
+            dw_lin, dw_ang = zeros_lin, zeros_ang
         else:
-            dw_lin, dw_ang = downwash_effect(pos, rot, thrust, downwash, vehicles)
-        acc = thrust[..., None] * rot[..., :, 2] + dw_lin  # eq. 1 per unit mass, + a_dw
-        acc[..., 2] -= quad.g
-        vel = vel + acc * h
-        pos = pos + vel * h
-        if point:
-            continue  # a point has no attitude for the downwash torque to turn
-        att_acc = w2 * (setpoint - att) - damp * rate + dw_ang
-        rate = rate + att_acc * h
-        att = att + rate * h
-    new_state = UAVState(pos=pos, vel=vel, att=att, att_rate=rate)
-    info = StepInfo(thrust=thrust, att_setpoint=setpoint, acc=acc, dw_lin=dw_lin,
-                    dw_ang=dw_ang)
+            dw_lin, dw_ang = downwash_effect(pos.reshape(lead + (3,)), rot.reshape(lead + (3, 3)),
+                                             thrust.reshape(lead), downwash, vehicles)
+            dw_lin, dw_ang = dw_lin.reshape(m, 3), dw_ang.reshape(m, 2)
+        _integrate_kernel(pos, vel, att, rate, thrust, rot, dw_lin, dw_ang, setpoint, quad.g,
+                          h, w2, damp, point, acc)
+    new_state = UAVState(pos=pos.reshape(lead + (3,)), vel=vel.reshape(lead + (3,)),
+                         att=att.reshape(lead + (2,)), att_rate=rate.reshape(lead + (2,)))
+    info = StepInfo(thrust=thrust.reshape(lead), att_setpoint=setpoint.reshape(lead + (2,)),
+                    acc=acc.reshape(lead + (3,)), dw_lin=dw_lin.reshape(lead + (3,)),
+                    dw_ang=dw_ang.reshape(lead + (2,)))
     return new_state, info

@@ -8,7 +8,26 @@ Positive pitch tilts thrust toward +x, positive roll toward -y.
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
+
+
+@numba.njit(cache=True)
+def _rotation_kernel(att, rot):
+    for i in range(att.shape[0]):
+        cp, sp = math.cos(att[i, 0]), math.sin(att[i, 0])
+        ct, st = math.cos(att[i, 1]), math.sin(att[i, 1])
+        rot[i, 0, 0] = ct
+        rot[i, 0, 1] = st * sp
+        rot[i, 0, 2] = st * cp
+        rot[i, 1, 0] = 0.0
+        rot[i, 1, 1] = cp
+        rot[i, 1, 2] = -sp
+        rot[i, 2, 0] = -st
+        rot[i, 2, 1] = ct * sp
+        rot[i, 2, 2] = ct * cp
 
 
 def rotation_matrix(att: np.ndarray) -> np.ndarray:
@@ -20,20 +39,9 @@ def rotation_matrix(att: np.ndarray) -> np.ndarray:
     Returns:
         ``(..., 3, 3)`` rotation matrices.
     """
-    phi = att[..., 0]
-    theta = att[..., 1]
-    cp, sp = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
+    att = np.ascontiguousarray(att, dtype=np.float64)
     rot = np.empty(att.shape[:-1] + (3, 3), dtype=np.float64)
-    rot[..., 0, 0] = ct
-    rot[..., 0, 1] = st * sp
-    rot[..., 0, 2] = st * cp
-    rot[..., 1, 0] = 0.0
-    rot[..., 1, 1] = cp
-    rot[..., 1, 2] = -sp
-    rot[..., 2, 0] = -st
-    rot[..., 2, 1] = ct * sp
-    rot[..., 2, 2] = ct * cp
+    _rotation_kernel(att.reshape(-1, 2), rot.reshape(-1, 3, 3))
     return rot
 
 
