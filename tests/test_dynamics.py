@@ -177,3 +177,66 @@ def test_point_dynamics_is_eq19_with_the_tilt_limit():
     step(state, cmd, 0.01, QuadrotorParams(dynamics="point", att_omega=500.0), None)
     with pytest.raises(ValueError, match=r"dynamics = 'rigid'.*\('quadrotor', 'point'\)"):
         QuadrotorParams(dynamics="rigid")
+
+
+def _numpy_step(state, acc_cmd, dt, quad, downwash, substeps):
+    """The dynamics as numpy expressions (the form the compiled kernels replaced)."""
+    from dwenv.physics import downwash_effect
+
+    def rotation_matrix(att):
+        cp, sp, ct, st = np.cos(att[..., 0]), np.sin(att[..., 0]), np.cos(att[..., 1]), np.sin(
+            att[..., 1])
+        zero = np.zeros_like(cp)
+        return np.stack([np.stack([ct, st * sp, st * cp], -1), np.stack([zero, cp, -sp], -1),
+                         np.stack([-st, ct * sp, ct * cp], -1)], -2)
+
+    def attitude_from_axis(axis):
+        nx, ny, nz = axis[..., 0], axis[..., 1], axis[..., 2]
+        return np.stack([np.arctan2(-ny, np.hypot(nx, nz)), np.arctan2(nx, nz)], -1)
+
+    want = np.array(acc_cmd, dtype=np.float64)
+    want[..., 2] += quad.g
+    horizontal = np.hypot(want[..., 0], want[..., 1])
+    allowed = np.maximum(want[..., 2], 0.0) * np.tan(quad.tilt_max)
+    scale = np.where(horizontal > allowed, allowed / np.maximum(horizontal, 1e-300), 1.0)
+    want[..., 0] *= scale
+    want[..., 1] *= scale
+    axis = want.copy()
+    axis[..., 2] = np.maximum(axis[..., 2], 1e-12)
+    setpoint = attitude_from_axis(axis)
+    h = dt / substeps
+    pos, vel, att, rate = state.pos, state.vel, state.att, state.att_rate
+    for _ in range(substeps):
+        rot = rotation_matrix(att)
+        t = (rot[..., 0, 2] * want[..., 0] + rot[..., 1, 2] * want[..., 1]
+             + rot[..., 2, 2] * want[..., 2])
+        thrust = np.clip(t, quad.thrust_min, quad.thrust_max)
+        dw_lin, dw_ang = downwash_effect(pos, rot, thrust, downwash)
+        acc = thrust[..., None] * rot[..., :, 2] + dw_lin
+        acc[..., 2] -= quad.g
+        vel = vel + acc * h
+        pos = pos + vel * h
+        att_acc = quad.att_omega**2 * (setpoint - att) - (
+            2.0 * quad.att_zeta * quad.att_omega) * rate + dw_ang
+        rate = rate + att_acc * h
+        att = att + rate * h
+    return pos, vel, att, rate, thrust, acc
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_compiled_step_equals_the_numpy_formulas_bit_for_bit(substeps):
+    from dwenv.physics import DownwashParams, UAVState, step
+
+    rng = np.random.default_rng(11)
+    pos = rng.uniform(0, 1.5, (4, 12, 3)) + [0, 0, 1]
+    state = UAVState(pos=pos, vel=rng.normal(0, 1, pos.shape),
+                     att=rng.normal(0, 0.2, (4, 12, 2)), att_rate=rng.normal(0, 1, (4, 12, 2)))
+    quad = QuadrotorParams(thrust_min_ratio=0.2)
+    dw = DownwashParams()
+    cmd = rng.uniform(-15, 15, pos.shape)  # tilt and thrust limits both bind
+    new, info = step(state, cmd, 0.01, quad, dw, substeps=substeps)
+    ref = _numpy_step(state, cmd, 0.01, quad, dw, substeps)
+    for got, want in zip((new.pos, new.vel, new.att, new.att_rate, info.thrust, info.acc), ref,
+                         strict=True):
+        np.testing.assert_array_equal(got, want)
+    assert (np.abs(info.dw_lin) > 0).any()  # the downwash took part

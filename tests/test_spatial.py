@@ -47,12 +47,14 @@ def test_env_steps_through_the_grid_equal_all_pairs(monkeypatch, shape, metric):
         np.testing.assert_array_equal(sg.in_jet, sa.in_jet)
         np.testing.assert_array_equal(eg.collision_pairs, ea.collision_pairs)
         np.testing.assert_array_equal(sg.collided, sa.collided)
+        np.testing.assert_array_equal(eg.shape_depth, ea.shape_depth)
         np.testing.assert_array_equal(rg, ra)
         np.testing.assert_array_equal(og, oa)
         np.testing.assert_allclose(sg.stats.min_separation, sa.stats.min_separation,
                                    rtol=1e-12, atol=0)
         n_pairs += len(eg.collision_pairs)
     assert n_pairs > 0 and grid[-1][0].in_jet.any()  # the test saw contacts and jets
+    assert (grid[-1][2].shape_depth > 0).any()
     assert np.abs(grid[-1][3]).sum() > 0
 
 
@@ -66,3 +68,34 @@ def test_pairs_within_is_the_upper_triangle_in_order():
     bb, pp = np.nonzero(d[:, iu, ju] < 0.7)
     assert len(got) > 100
     np.testing.assert_array_equal(got, np.stack([bb, iu[pp], ju[pp]], -1))
+
+
+def test_proximity_finds_contacts_closest_pairs_and_depths_of_all_pairs():
+    from dwenv.core.neighbors import proximity
+    from dwenv.shapes import Shape
+
+    rng = np.random.default_rng(4)
+    pos = rng.uniform(0, 4, (3, 200, 3))
+    pos[1, :, 2] = 1.0  # a flat layer, as a drone show starts
+    shape = Shape("cylinder", 0.5, 0.8)
+    rel = pos[:, None] - pos[:, :, None]  # [b, i, j] = p_j - p_i
+    horiz2 = rel[..., 0] ** 2 + rel[..., 1] ** 2
+    d = np.sqrt(horiz2 + rel[..., 2] ** 2)
+    iu, ju = np.triu_indices(200, 1)
+    bb, pp = np.nonzero(((horiz2 < 0.3**2) & (np.abs(rel[..., 2]) < 0.1))[:, iu, ju])
+    d[:, np.arange(200), np.arange(200)] = np.inf
+    pen = shape.penetration(rel)
+    pen[:, np.arange(200), np.arange(200)] = 0.0
+    exact = d.min(axis=(1, 2))
+
+    pairs, closest, depth = proximity(pos, 0.3, 0.1, shape)
+    np.testing.assert_array_equal(pairs, np.stack([bb, iu[pp], ju[pp]], -1))
+    np.testing.assert_allclose(closest, exact, rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(depth, pen.max(axis=-1))
+    assert len(pairs) > 0 and (depth > 0).any()
+    # a closest range: the pair is reported only where nearer than it; ended episodes
+    # are skipped
+    rngs = np.array([exact[0] * 1.01, exact[1] * 0.99, np.inf])
+    _, closest, depth = proximity(pos, 0.3, 0.1, shape, rngs, live=np.array([1, 1, 0], bool))
+    np.testing.assert_allclose(closest[0], exact[0], rtol=1e-12)
+    assert closest[1] == np.inf and closest[2] == np.inf and not depth[2].any()

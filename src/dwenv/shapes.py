@@ -8,9 +8,11 @@ lies in the shape: ``|dp| < r_alpha`` for a sphere, horizontal distance below
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
+import numba
 import numpy as np
 
 from dwenv.validation import check_choice, check_positive
@@ -63,11 +65,28 @@ class Shape:
         of the horizontal and the vertical depth, so it is 0 as soon as either eq. 25
         condition fails.
         """
-        offset = np.asarray(offset, dtype=np.float64)
-        horiz = np.hypot(offset[..., 0], offset[..., 1])
-        if self.kind == "sphere":
-            dist = np.sqrt(horiz**2 + offset[..., 2] ** 2)
-            return np.clip(1.0 - dist / self.r_alpha, 0.0, 1.0)
-        h = np.clip(1.0 - horiz / self.r_alpha, 0.0, 1.0)
-        v = np.clip(1.0 - np.abs(offset[..., 2]) / self.half_height, 0.0, 1.0)
-        return np.minimum(h, v)
+        offset = np.ascontiguousarray(offset, dtype=np.float64)
+        out = np.empty(offset.shape[:-1])
+        _penetration_kernel(offset.reshape(-1, 3), self.kind == "sphere", self.r_alpha,
+                            self.half_height, out.reshape(-1))
+        return out
+
+
+@numba.njit(cache=True, inline="always")
+def penetration_of(sphere, r_alpha, half_height, ox, oy, oz):
+    """:meth:`Shape.penetration` of one offset (``sphere``: the kind; ``half_height``:
+    :attr:`Shape.half_height`), for compiled kernels."""
+    horiz = math.hypot(ox, oy)
+    if sphere:
+        dist = math.sqrt(horiz * horiz + oz * oz)
+        return min(max(1.0 - dist / r_alpha, 0.0), 1.0)
+    h = min(max(1.0 - horiz / r_alpha, 0.0), 1.0)
+    v = min(max(1.0 - abs(oz) / half_height, 0.0), 1.0)
+    return min(h, v)
+
+
+@numba.njit(cache=True)
+def _penetration_kernel(offset, sphere, r_alpha, half_height, out):
+    for i in range(offset.shape[0]):
+        out[i] = penetration_of(sphere, r_alpha, half_height, offset[i, 0], offset[i, 1],
+                                offset[i, 2])

@@ -7,18 +7,19 @@ them again changes nothing until they are reset.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from dwenv.config import EnvConfig
-from dwenv.core.neighbors import GRID_FROM, closest_within, pairs_within
+from dwenv.core.neighbors import GRID_FROM, proximity
 from dwenv.core.reward import default_reward
 from dwenv.core.state import EnvState, EpisodeStats
+from dwenv.core.step_kernels import advance_kernel, command_kernel, outcome_kernel
 from dwenv.physics import UAVState
 from dwenv.physics import step as physics_step
 from dwenv.scenarios import ScenarioSample
+from dwenv.shapes import Shape
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,9 @@ class StepEvents:
     success_now: np.ndarray  # (B,) bool, the episode succeeded in this step
     terminated: np.ndarray  # (B,) bool, ended by success or a collision
     truncated: np.ndarray  # (B,) bool, ended by the time limit
+    # (B, N) deepest penetration (0..1) of another UAV into each UAV's interaction shape
+    # after the step (the last control step's, when events are merged)
+    shape_depth: np.ndarray
 
 
 def initial_state(config: EnvConfig, samples: list[ScenarioSample]) -> EnvState:
@@ -73,15 +77,7 @@ def _min_separation(pos: np.ndarray) -> np.ndarray:
         return np.full(pos.shape[0], np.inf)
     if n < GRID_FROM:
         return _min_separation_all_pairs(pos)
-    # The closest pair within twice the typical spacing, through the grid; episodes with
-    # no pair that close search all pairs.
-    ext = np.maximum(pos.max(axis=1) - pos.min(axis=1), 1e-3)
-    rng = max(0.05, 2.0 * float(np.max(np.prod(ext, axis=-1) / n)) ** (1.0 / 3.0))
-    out = closest_within(pos, rng)
-    far = np.flatnonzero(~np.isfinite(out))
-    if far.size:
-        out[far] = _min_separation_all_pairs(pos[far])
-    return out
+    return proximity(pos, 0.0, 0.0, Shape())[1]
 
 
 def _min_separation_all_pairs(pos: np.ndarray) -> np.ndarray:
@@ -93,43 +89,56 @@ def _min_separation_all_pairs(pos: np.ndarray) -> np.ndarray:
 
 
 def command_from_action(config: EnvConfig, uav: UAVState, action: np.ndarray) -> np.ndarray:
-    """``(B, N, 3)`` commanded acceleration from normalised actions in [-1, 1]^3.
+    """``(B, N, 3)`` commanded acceleration from normalised actions in [-1, 1]^3 (values
+    outside are clipped to it).
 
     ``acceleration``: ``a_max * action``, its norm limited to ``a_max``.
     ``velocity``: setpoint ``v_max * action`` (norm limited to ``v_max``) tracked as
     ``velocity_gain * (v_set - v)``, its norm limited to ``a_max``.
     """
-    if config.action_type == "acceleration":
-        cmd = config.a_max * action
-    else:
-        v_set = _limit_norm(config.v_max * action, config.v_max)
-        cmd = config.velocity_gain * (v_set - uav.vel)
-    return _limit_norm(cmd, config.a_max)
+    return _command(config, uav, action)[1]
 
 
-def _limit_norm(x: np.ndarray, limit: float) -> np.ndarray:
-    norm = np.linalg.norm(x, axis=-1, keepdims=True)
-    return x * np.minimum(1.0, limit / np.maximum(norm, 1e-300))
+def _command(config: EnvConfig, uav: UAVState, action) -> tuple[np.ndarray, np.ndarray]:
+    """``(clipped action, command)``, each ``(B, N, 3)`` (:func:`command_from_action`)."""
+    action = np.ascontiguousarray(action, dtype=np.float64)
+    clipped = np.empty(action.shape)
+    cmd = np.empty(action.shape)
+    vel = np.ascontiguousarray(uav.vel).reshape(-1, 3)
+    command_kernel(action.reshape(-1, 3), vel, config.action_type == "velocity",
+                   config.a_max, config.v_max, config.velocity_gain, clipped.reshape(-1, 3),
+                   cmd.reshape(-1, 3))
+    return clipped, cmd
 
 
 def _collisions(config: EnvConfig, pos: np.ndarray) -> np.ndarray:
     """Body-body contacts (discs of radius r_uav, height body_height) as ``(P, 3)`` pairs
     ``(b, i, j)``, ``i < j``, in (b, i, j) order; through the grid from ``GRID_FROM`` UAVs."""
+    return _proximity(config, pos, closest_range=np.zeros(pos.shape[0]))[0]
+
+
+def _proximity(config: EnvConfig, pos: np.ndarray, closest_range=None, live=None):
+    """``(contacts, closest, depth)``: the :func:`_collisions`, the smallest centre
+    distance of each episode where it is below ``closest_range`` (``(B,)``; ``None``:
+    everywhere; ``inf`` where none is nearer), and each UAV's deepest penetration by
+    another UAV into its interaction shape (``(B, N)``, 0..1). Only the ``live``
+    episodes need be right. From ``GRID_FROM`` UAVs all three come from one scan of
+    one grid (:func:`~dwenv.core.neighbors.proximity`)."""
     r = config.downwash_params.r_uav
-    n = pos.shape[1]
-    if n < GRID_FROM:
-        rel = pos[:, None] - pos[:, :, None]
-        horiz2 = rel[..., 0] ** 2 + rel[..., 1] ** 2
-        contact = (horiz2 < (2 * r) ** 2) & (np.abs(rel[..., 2]) < config.body_height)
-        iu, ju = np.triu_indices(n, k=1)
-        bb, pp = np.nonzero(contact[:, iu, ju])
-        return np.stack([bb, iu[pp], ju[pp]], axis=-1).astype(np.int64)
-    # a contact is closer than hypot(2 r, body_height): the grid finds those pairs, and the
-    # same test as above keeps the contacts
-    cand = pairs_within(pos, math.hypot(2 * r, config.body_height) * (1.0 + 1e-9))
-    rel = pos[cand[:, 0], cand[:, 2]] - pos[cand[:, 0], cand[:, 1]]
-    horiz2 = rel[:, 0] ** 2 + rel[:, 1] ** 2
-    return cand[(horiz2 < (2 * r) ** 2) & (np.abs(rel[:, 2]) < config.body_height)]
+    b, n = pos.shape[:2]
+    if n >= GRID_FROM:
+        return proximity(pos, 2 * r, config.body_height, config.interaction, closest_range,
+                         live)
+    rel = pos[:, None] - pos[:, :, None]  # [b, i, j] = p_j - p_i
+    horiz2 = rel[..., 0] ** 2 + rel[..., 1] ** 2
+    contact = (horiz2 < (2 * r) ** 2) & (np.abs(rel[..., 2]) < config.body_height)
+    iu, ju = np.triu_indices(n, k=1)
+    bb, pp = np.nonzero(contact[:, iu, ju])
+    pairs = np.stack([bb, iu[pp], ju[pp]], axis=-1).astype(np.int64)
+    pen = config.interaction.penetration(rel)
+    pen[:, np.arange(n), np.arange(n)] = 0.0
+    depth = pen.max(axis=-1) if n else np.zeros((b, 0))
+    return pairs, _min_separation(pos), depth
 
 
 def step(config: EnvConfig, state: EnvState, action: np.ndarray,
@@ -170,93 +179,64 @@ def merge_events(first: StepEvents, then: StepEvents) -> StepEvents:
         collision_pairs=np.concatenate([first.collision_pairs, then.collision_pairs]),
         success_now=first.success_now | then.success_now,
         terminated=first.terminated | then.terminated,
-        truncated=first.truncated | then.truncated)
+        truncated=first.truncated | then.truncated, shape_depth=then.shape_depth)
 
 
 def control_step(config: EnvConfig, state: EnvState, action: np.ndarray,
                  reward_fn=default_reward) -> tuple[EnvState, np.ndarray, StepEvents]:
     """Advance every episode by one control step of ``config.dt`` (arguments and
     returns as :func:`step`)."""
-    action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
     live = ~state.done  # (B,)
-    cmd = command_from_action(config, state.uav, action)
+    action, cmd = _command(config, state.uav, action)
     uav, info = physics_step(state.uav, cmd, config.dt, config.quad, config.active_downwash,
                              substeps=config.substeps)
-    lv3 = live[:, None, None]
-    # The ground is a floor: a UAV that reaches it stops there (a crash, counted below)
-    # instead of falling through it when episodes go on past collisions.
-    below = uav.pos[..., 2] < 0.0
-    if below.any():
-        pos_new, vel_new = uav.pos.copy(), uav.vel.copy()
-        pos_new[..., 2] = np.where(below, 0.0, pos_new[..., 2])
-        vel_new[..., 2] = np.where(below, np.maximum(vel_new[..., 2], 0.0), vel_new[..., 2])
-        uav = UAVState(pos=pos_new, vel=vel_new, att=uav.att, att_rate=uav.att_rate)
-    uav = UAVState(pos=np.where(lv3, uav.pos, state.uav.pos),
-                   vel=np.where(lv3, uav.vel, state.uav.vel),
-                   att=np.where(lv3, uav.att, state.uav.att),
-                   att_rate=np.where(lv3, uav.att_rate, state.uav.att_rate))
-    dw_lin = np.where(lv3, info.dw_lin, 0.0)
-    pos = uav.pos
     t = state.t + np.where(live, config.dt, 0.0)
     steps = state.steps + live
-    dist = np.linalg.norm(state.goal - pos, axis=-1)
-    at_goal = dist <= config.arrival_tol
     lv = live[:, None]
-
-    arrived_now = at_goal & ~state.arrived & lv
-    arrived = state.arrived | arrived_now
-    arrival_time = np.where(arrived_now, t[:, None], state.arrival_time)
-
-    pairs = _collisions(config, pos)
-    pairs = pairs[live[pairs[:, 0]]]
-    bb = pairs[:, 0]
-    ground_now = (pos[..., 2] <= 0.0) & ~state.stats.ground & lv
-    body_now = np.zeros(pos.shape[:2], dtype=bool)
-    body_now[bb, pairs[:, 1]] = True
-    body_now[bb, pairs[:, 2]] = True
-    collided_now = (body_now | ground_now) & lv
-    collided = state.collided | collided_now
-    any_collision = collided.any(axis=-1)
-
-    if config.arrival_rule == "simultaneous":
-        all_there = at_goal.all(axis=-1)
-    else:
-        all_there = arrived.all(axis=-1)
-    success_now = all_there & ~any_collision & live
-    failed = any_collision & config.terminate_on_collision
-    terminated = live & (success_now | failed)
-    truncated = live & ~terminated & (steps >= config.max_steps)
-    done = state.done | terminated | truncated
-
-    # statistics
+    # the floor, frozen episodes, goal distances, arrivals and statistics, in one pass on
+    # the physics step's fresh arrays (step_kernels.advance_kernel)
     s = state.stats
-    step_len = np.linalg.norm(pos - state.uav.pos, axis=-1)
-    dw_norm = np.linalg.norm(dw_lin, axis=-1)
-    exposed = dw_norm > 0.0
-    ref = np.where(exposed & np.isnan(s.dw_ref_z), state.uav.pos[..., 2], s.dw_ref_z)
-    drop = np.where(np.isnan(ref), 0.0, ref - pos[..., 2])
-    recovered = ~exposed & (pos[..., 2] >= ref)
+    pos, vel, att, rate = uav.pos, uav.vel, uav.att, uav.att_rate
+    dw_lin, thrust = info.dw_lin, info.thrust
+    path_length, dw_exposure = s.path_length.copy(), s.dw_exposure.copy()
+    dw_peak, dw_drop, dw_ref_z = s.dw_peak.copy(), s.dw_drop.copy(), s.dw_ref_z.copy()
+    shape2 = pos.shape[:2]
+    dist = np.empty(shape2)
+    arrived_now = np.empty(shape2, dtype=bool)
+    arrived = np.empty(shape2, dtype=bool)
+    arrival_time = np.empty(shape2)
+    advance_kernel(live, state.uav.pos, state.uav.vel, state.uav.att, state.uav.att_rate, pos,
+                   vel, att, rate, dw_lin, thrust, state.thrust, state.goal,
+                   config.arrival_tol, t, state.arrived, state.arrival_time, path_length,
+                   dw_exposure, dw_peak, dw_drop, dw_ref_z, config.dt, dist, arrived_now,
+                   arrived, arrival_time)
+    uav = UAVState(pos=pos, vel=vel, att=att, att_rate=rate)
+    pairs, closest, depth = _proximity(config, pos, s.min_separation, live)
+    pairs = np.ascontiguousarray(pairs[live[pairs[:, 0]]])
+    b_n = (state.batch_size,)
+    ground_now, collided_now, collided, ground = (np.empty(shape2, dtype=bool)
+                                                  for _ in range(4))
+    success_now, terminated, truncated, done, success = (np.empty(b_n, dtype=bool)
+                                                         for _ in range(5))
+    transition_time, min_sep = np.empty(b_n), np.empty(b_n)
+    collisions = np.empty(b_n, dtype=np.int64)
+    outcome_kernel(live, pos, s.ground, pairs, state.collided, dist, config.arrival_tol,
+                   arrived, config.arrival_rule == "simultaneous",
+                   config.terminate_on_collision, steps, config.max_steps, state.done,
+                   state.success, t, state.transition_time, s.min_separation, closest,
+                   s.collisions, ground_now, collided_now, collided, success_now, terminated,
+                   truncated, done, success, transition_time, min_sep, collisions, ground)
     stats = EpisodeStats(
-        path_length=s.path_length + step_len,
-        min_separation=np.where(live, np.minimum(s.min_separation, _min_separation(pos)),
-                                s.min_separation),
-        dw_exposure=s.dw_exposure + dw_norm * config.dt,
-        dw_peak=np.maximum(s.dw_peak, dw_norm),
-        dw_drop=np.where(lv, np.maximum(s.dw_drop, drop), s.dw_drop),
-        dw_ref_z=np.where(lv & ~recovered, ref, np.where(lv, np.nan, s.dw_ref_z)),
-        collisions=s.collisions + pairs_per_episode(bb, state.batch_size)
-        + ground_now.sum(axis=-1),
-        ground=s.ground | ground_now,
-    )
+        path_length=path_length, min_separation=min_sep, dw_exposure=dw_exposure,
+        dw_peak=dw_peak, dw_drop=dw_drop, dw_ref_z=dw_ref_z, collisions=collisions,
+        ground=ground)
     new = replace(
-        state, uav=uav, t=t, steps=steps, thrust=np.where(lv, info.thrust, state.thrust),
-        dw_lin=dw_lin, dist=dist,
+        state, uav=uav, t=t, steps=steps, thrust=thrust, dw_lin=dw_lin, dist=dist,
         arrived=arrived, arrival_time=arrival_time, collided=collided, done=done,
-        success=state.success | success_now,
-        transition_time=np.where(success_now, t, state.transition_time), stats=stats)
+        success=success, transition_time=transition_time, stats=stats)
     events = StepEvents(arrived_now=arrived_now, collided_now=collided_now,
                         ground_now=ground_now, collision_pairs=pairs, success_now=success_now,
-                        terminated=terminated, truncated=truncated)
+                        terminated=terminated, truncated=truncated, shape_depth=depth)
     reward = np.asarray(reward_fn(config, state, new, action, events), dtype=np.float64)
     want = new.uav.pos.shape[:2]
     if reward.shape != want:
@@ -265,9 +245,6 @@ def control_step(config: EnvConfig, state: EnvState, action: np.ndarray,
     reward = reward * lv
     return new, reward, events
 
-
-def pairs_per_episode(episode_of_pair: np.ndarray, batch: int) -> np.ndarray:
-    return np.bincount(episode_of_pair, minlength=batch).astype(np.int64)
 
 
 def respawn(config: EnvConfig, state: EnvState, want: np.ndarray) -> tuple[EnvState, np.ndarray]:

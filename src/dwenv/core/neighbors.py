@@ -14,10 +14,13 @@ first, as RVO2's insertion keeps the earlier one. That order is a total order on
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
 from dwenv.physics._sort import sort_head
+from dwenv.shapes import penetration_of
 
 
 @numba.njit(cache=True)
@@ -136,12 +139,11 @@ GRID_FROM = 64  # the env's pair searches use the grid from this many UAVs on
 def knn_grid_batched(pos, k, rng, z_scale, idx, count):
     """:func:`knn_grid` for every episode of ``pos (B, N, 3)``, distances measured with
     vertical offsets multiplied by ``z_scale``; fills ``idx (B, N, k)``, ``count (B, N)``."""
-    scaled = np.empty((pos.shape[1], 3))
     for b in range(pos.shape[0]):
-        for i in range(pos.shape[1]):
-            scaled[i, 0] = pos[b, i, 0]
-            scaled[i, 1] = pos[b, i, 1]
-            scaled[i, 2] = pos[b, i, 2] * z_scale
+        scaled = pos[b].copy()  # (a fresh copy runs the search faster than a filled buffer)
+        if z_scale != 1.0:
+            for i in range(scaled.shape[0]):
+                scaled[i, 2] = scaled[i, 2] * z_scale
         knn_grid(scaled, k, rng, idx[b], count[b])
 
 
@@ -265,3 +267,178 @@ def pairs_within(pos: np.ndarray, rng: float) -> np.ndarray:
         out = np.empty((total, 3), dtype=np.int64)
         _pairs_kernel(pos, float(rng), out)
     return out[:total]
+
+
+@numba.njit(cache=True)
+def _typical_spacing(pos_b):
+    """``(volume of the bounding box / N) ** (1/3)``: the spacing of N UAVs spread evenly
+    over their box (each extent at least 1 mm)."""
+    vol = 1.0
+    for a in range(3):
+        lo = hi = pos_b[0, a]
+        for i in range(pos_b.shape[0]):
+            lo = min(lo, pos_b[i, a])
+            hi = max(hi, pos_b[i, a])
+        vol *= max(hi - lo, 1e-3)
+    return (vol / pos_b.shape[0]) ** (1.0 / 3.0)
+
+
+@numba.njit(cache=True)
+def _proximity_kernel(pos, live, contact_r2, body_height, reach, closest_range, sphere,
+                      r_alpha, half_height, pen_reach, out, closest, depth):
+    """Per live episode b of ``pos (B, N, 3)``, in one scan of one grid:
+
+    - the body contacts ``(b, i, j)``, ``i < j``: horizontal centre distance squared below
+      ``contact_r2`` and vertical offset below ``body_height`` (every contact is closer
+      than ``reach``), in (b, i, j) order, written to ``out`` while it has room;
+    - ``closest[b]``: the smallest squared centre distance of a pair nearer than
+      ``closest_range[b]`` (``inf`` where none is; an infinite range asks for the closest
+      pair of all);
+    - ``depth[b, i]``: the deepest :func:`~dwenv.shapes.penetration_of` of another UAV into
+      UAV i's shape (``sphere``, ``r_alpha``, ``half_height``; no UAV farther than
+      ``pen_reach`` can be inside it).
+
+    The cells are as wide as the largest of the three ranges (the typical spacing for an
+    infinite one). Where the closest range is wider than the cells and no pair was found
+    within them, the closest pair is searched again with cells twice as large, until it
+    is found or one cell holds the whole scene. Ended episodes are skipped (no contacts,
+    ``inf``, depth 0). Returns the number of contacts."""
+    n_batch, n = pos.shape[0], pos.shape[1]
+    order = np.empty(n, dtype=np.int64)
+    spos = np.empty((n, 3))
+    row = np.empty(n, dtype=np.int64)
+    pen2 = pen_reach * pen_reach
+    total = 0
+    for b in range(n_batch):
+        closest[b] = np.inf
+        depth[b, :] = 0.0
+        if not live[b]:
+            continue
+        want = closest_range[b]
+        side = max(reach, pen_reach)
+        side = max(side, want if want < np.inf else _typical_spacing(pos[b]))
+        first = True
+        while True:
+            start, used, nx, ny, nz, cell = _build_cells(pos[b], side, order, spos)
+            best = np.inf
+            for i in range(n):
+                m = 0
+                deep = 0.0
+                px, py, pz = pos[b, i, 0], pos[b, i, 1], pos[b, i, 2]
+                x0, x1, y0, y1, z0, z1 = _window(cell, i, nx, ny, nz)
+                for cx in range(x0, x1):
+                    for cy in range(y0, y1):
+                        col = (cx * ny + cy) * nz
+                        for s in range(start[col + z0], start[col + z1]):
+                            j = order[s]
+                            if j == i:
+                                continue
+                            ex = spos[s, 0] - px
+                            ey = spos[s, 1] - py
+                            ez = spos[s, 2] - pz
+                            horiz2 = ex * ex + ey * ey
+                            d2 = horiz2 + ez * ez
+                            if d2 < best:
+                                best = d2
+                            if not first:
+                                continue
+                            if j > i and horiz2 < contact_r2 and abs(ez) < body_height:
+                                row[m] = j
+                                m += 1
+                            if d2 < pen2:
+                                deep = max(deep, penetration_of(sphere, r_alpha, half_height,
+                                                                ex, ey, ez))
+                if first:
+                    depth[b, i] = deep
+                    sort_head(row, m)
+                    for q in range(min(m, out.shape[0] - total)):
+                        out[total + q, 0] = b
+                        out[total + q, 1] = i
+                        out[total + q, 2] = row[q]
+                    total += m
+            first = False
+            if best < used * used or want <= used or nx * ny * nz == 1:
+                if best < want * want:
+                    closest[b] = best
+                break
+            side = 2.0 * used
+    return total
+
+
+def proximity(pos: np.ndarray, contact_radius: float, body_height: float, shape,
+              closest_range=None, live=None):
+    """Body contacts, closest pairs and shape depths of every episode of ``pos (B, N, 3)``,
+    through the grid, in one scan (:func:`_proximity_kernel`).
+
+    Args:
+        pos: ``(B, N, 3)`` positions, N >= 2.
+        contact_radius: A pair is in contact when its horizontal centre distance is
+            below this and its vertical offset below ``body_height``.
+        shape: The :class:`~dwenv.shapes.Shape` whose depth is measured.
+        closest_range: ``(B,)``: the closest pair is wanted only where nearer than this
+            (``None``: everywhere).
+        live: ``(B,)`` bool, the episodes to search (``None``: all).
+
+    Returns:
+        ``(contacts (P, 3), closest (B,), depth (B, N))``: contacts ``(b, i, j)``, ``i < j``,
+        ordered by ``b``, ``i``, ``j``; the closest centre distance nearer than the range
+        (``inf`` where none is); each UAV's deepest penetration (0..1) by another UAV.
+    """
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    b, n = pos.shape[:2]
+    want = np.full(b, np.inf) if closest_range is None else np.asarray(closest_range, float)
+    live = np.ones(b, dtype=bool) if live is None else np.asarray(live, dtype=bool)
+    reach = math.hypot(contact_radius, body_height) * (1.0 + 1e-9)
+    pen_reach = shape.r_alpha if shape.kind == "sphere" else math.hypot(shape.r_alpha,
+                                                                        shape.half_height)
+    closest = np.empty(b)
+    depth = np.empty((b, n))
+    out = np.empty((4 * b * n, 3), dtype=np.int64)  # usually enough
+    args = (pos, live, contact_radius**2, float(body_height), reach, want,
+            shape.kind == "sphere", shape.r_alpha, shape.half_height,
+            pen_reach * (1.0 + 1e-9))
+    total = _proximity_kernel(*args, out, closest, depth)
+    if total > out.shape[0]:  # a dense scene: once more with room for every contact
+        out = np.empty((total, 3), dtype=np.int64)
+        _proximity_kernel(*args, out, closest, depth)
+    return out[:total], np.sqrt(closest), depth
+
+
+@numba.njit(cache=True)
+def _max_penetration_kernel(pos, sphere, r_alpha, half_height, reach, out):
+    """``out[b, i]``: the deepest :func:`~dwenv.shapes.penetration_of` of any other UAV
+    of episode b into UAV i's shape; only UAVs closer than ``reach`` (the shape's bounding
+    sphere) can be inside it."""
+    n = pos.shape[1]
+    rng2 = reach * reach
+    order = np.empty(n, dtype=np.int64)
+    spos = np.empty((n, 3))
+    for b in range(pos.shape[0]):
+        start, _, nx, ny, nz, cell = _build_cells(pos[b], reach, order, spos)
+        for i in range(n):
+            best = 0.0
+            px, py, pz = pos[b, i, 0], pos[b, i, 1], pos[b, i, 2]
+            x0, x1, y0, y1, z0, z1 = _window(cell, i, nx, ny, nz)
+            for cx in range(x0, x1):
+                for cy in range(y0, y1):
+                    col = (cx * ny + cy) * nz
+                    for s in range(start[col + z0], start[col + z1]):
+                        ex = spos[s, 0] - px
+                        ey = spos[s, 1] - py
+                        ez = spos[s, 2] - pz
+                        if ex * ex + ey * ey + ez * ez < rng2 and order[s] != i:
+                            best = max(best, penetration_of(sphere, r_alpha, half_height,
+                                                            ex, ey, ez))
+            out[b, i] = best
+
+
+def max_penetration(pos: np.ndarray, shape) -> np.ndarray:
+    """``(B, N)`` deepest penetration (0..1) of any other UAV of ``pos (B, N, 3)`` into
+    each UAV's :class:`~dwenv.shapes.Shape`, through the grid."""
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    reach = shape.r_alpha if shape.kind == "sphere" else math.hypot(shape.r_alpha,
+                                                                    shape.half_height)
+    out = np.empty(pos.shape[:2])
+    _max_penetration_kernel(pos, shape.kind == "sphere", shape.r_alpha, shape.half_height,
+                            reach * (1.0 + 1e-9), out)
+    return out

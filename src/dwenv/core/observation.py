@@ -6,7 +6,7 @@ import numba
 import numpy as np
 
 from dwenv.config import EnvConfig
-from dwenv.core.neighbors import GRID_FROM
+from dwenv.core.neighbors import GRID_FROM, _observed_kernel
 from dwenv.core.state import EnvState
 from dwenv.physics.downwash import in_jet_of
 
@@ -98,24 +98,24 @@ def _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, rot, hit_r2, tilt, 
     n_batch, n, k = idx.shape
     for b in range(n_batch):
         for i in range(n):
-            o = out[b, i]
             for a in range(3):
-                o[a] = vel[b, i, a]
-                o[3 + a] = goal[b, i, a] - pos[b, i, a]
-                o[8 + a] = dw_lin[b, i, a]
-            o[6] = att[b, i, 0]
-            o[7] = att[b, i, 1]
-            o[11] = pos[b, i, 2]
+                out[b, i, a] = vel[b, i, a]
+                out[b, i, 3 + a] = goal[b, i, a] - pos[b, i, a]
+                out[b, i, 8 + a] = dw_lin[b, i, a]
+            out[b, i, 6] = att[b, i, 0]
+            out[b, i, 7] = att[b, i, 1]
+            out[b, i, 11] = pos[b, i, 2]
             for q in range(k):
-                j = idx[b, i, q]
-                w = 1.0 if valid[b, i, q] else 0.0
                 c = 12 + 8 * q
+                j = idx[b, i, q]  # 0 where not valid, and w = 0 (signed zeros as before)
+                ok = valid[b, i, q]
+                w = 1.0 if ok else 0.0
                 for a in range(3):
-                    o[c + a] = (pos[b, j, a] - pos[b, i, a]) * w
-                    o[c + 3 + a] = (vel[b, j, a] - vel[b, i, a]) * w
-                hit = valid[b, i, q] and in_jet_of(pos, rot, b, j, i, hit_r2, tilt)
-                o[c + 6] = (1.0 if hit else 0.0) * w
-                o[c + 7] = w
+                    out[b, i, c + a] = (pos[b, j, a] - pos[b, i, a]) * w
+                    out[b, i, c + 3 + a] = (vel[b, j, a] - vel[b, i, a]) * w
+                hit = ok and in_jet_of(pos, rot, b, j, i, hit_r2, tilt)
+                out[b, i, c + 6] = (1.0 if hit else 0.0) * w
+                out[b, i, c + 7] = w
 
 
 def observed_neighbors(config: EnvConfig, state: EnvState):
@@ -135,12 +135,33 @@ def observe(config: EnvConfig, state: EnvState, neighbors=None) -> np.ndarray:
     ``neighbors``: the :func:`observed_neighbors` of this state, where already known."""
     pos = state.uav.pos
     b, n, _ = pos.shape
-    idx, valid = observed_neighbors(config, state) if neighbors is None else neighbors
+    k = config.n_neighbors
     out = np.empty((b, n, obs_dim(config)), dtype=np.float32)
     jet = state.jet_params
-    _observe_kernel(pos, state.uav.vel, state.goal, state.uav.att, state.dw_lin, idx, valid,
-                    state.uav.rot, jet.hit_radius**2, jet.tilt, out)
+    arrays = (np.ascontiguousarray(pos), state.uav.vel, state.goal, state.uav.att,
+              state.dw_lin)
+    if neighbors is None and n >= GRID_FROM and k > 0:
+        # the grid's neighbours and the observation in one compiled call
+        z_scale = neighbor_vertical_scale(config)
+        sensing = config.sensing_range
+        _observe_grid(*arrays, state.uav.rot, jet.hit_radius**2, jet.tilt, k,
+                      float(sensing * max(1.0, z_scale)), float(z_scale), float(sensing) ** 2,
+                      out)
+        return out
+    idx, valid = observed_neighbors(config, state) if neighbors is None else neighbors
+    _observe_kernel(*arrays, idx, valid, state.uav.rot, jet.hit_radius**2, jet.tilt, out)
     return out
+
+
+@numba.njit(cache=True)
+def _observe_grid(pos, vel, goal, att, dw_lin, rot, hit_r2, tilt, k, rng, z_scale, sensing2,
+                  out):
+    """:func:`~dwenv.core.neighbors.observed_neighbors` (its kernel) then
+    :func:`_observe_kernel`, without returning to Python between them."""
+    idx = np.zeros(pos.shape[:2] + (k,), dtype=np.int64)
+    valid = np.zeros(pos.shape[:2] + (k,), dtype=np.bool_)
+    _observed_kernel(pos, k, rng, z_scale, sensing2, idx, valid)
+    _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, rot, hit_r2, tilt, out)
 
 
 def global_state(state: EnvState) -> np.ndarray:

@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from dwenv.config import EnvConfig
-from dwenv.core.neighbors import GRID_FROM, pairs_within
+from dwenv.core.neighbors import GRID_FROM, max_penetration
 from dwenv.core.state import EnvState
 from dwenv.shapes import Shape
 
@@ -24,16 +25,9 @@ def shape_penetration(config: EnvConfig, pos: np.ndarray, shape: Shape | None = 
         pen = shape.penetration(rel)
         pen[:, np.arange(n), np.arange(n)] = 0.0
         return pen.max(axis=-1)
-    # only pairs inside the region's bounding sphere can penetrate it: found through the
-    # grid, each pair's depth counts for both UAVs (it is symmetric in the offset)
-    reach = shape.r_alpha if shape.kind == "sphere" else math.hypot(shape.r_alpha,
-                                                                    shape.half_height)
-    cand = pairs_within(pos, reach * (1.0 + 1e-9))
-    pen = shape.penetration(pos[cand[:, 0], cand[:, 2]] - pos[cand[:, 0], cand[:, 1]])
-    out = np.zeros(pos.shape[:2])
-    np.maximum.at(out, (cand[:, 0], cand[:, 1]), pen)
-    np.maximum.at(out, (cand[:, 0], cand[:, 2]), pen)
-    return out
+    # only UAVs inside the region's bounding sphere can penetrate it: found through the
+    # grid (the offset's depth is symmetric, so each UAV's own scan finds its deepest)
+    return max_penetration(pos, shape)
 
 
 def downwash_caused(state: EnvState) -> np.ndarray:
@@ -60,21 +54,54 @@ def default_reward(config: EnvConfig, prev: EnvState, state: EnvState, action: n
         events: The step's :class:`~dwenv.core.engine.StepEvents`.
     """
     w = config.reward
-    dt = config.dt
-    r = w.progress * (prev.dist - state.dist)
-    r = r + w.arrival * events.arrived_now
-    r = r + w.success * events.success_now[:, None]
-    r = r + w.collision * events.collided_now
-    if w.team_collision != 0.0:
-        r = r + w.team_collision * events.collided_now.any(axis=1, keepdims=True)
-    r = r + w.downwash * np.linalg.norm(state.dw_lin, axis=-1) * dt
-    if w.downwash_caused != 0.0:
-        r = r + w.downwash_caused * downwash_caused(state) * dt
-    r = r + w.effort * np.einsum("bnk,bnk->bn", action, action) * dt
-    if w.waiting != 0.0:
-        r = r + w.waiting * (state.dist > config.arrival_tol) * dt
-    if w.shape != 0.0:
-        r = r + w.shape * shape_penetration(config, state.uav.pos) * dt
-    if w.jet_column != 0.0:
-        r = r + w.jet_column * shape_penetration(config, state.uav.pos, config.jet_column) * dt
-    return r
+    b, n = state.dist.shape
+    none = np.zeros((b, n))
+    caused = downwash_caused(state) if w.downwash_caused != 0.0 else none
+    pen = events.shape_depth if w.shape != 0.0 else none
+    column = (shape_penetration(config, state.uav.pos, config.jet_column)
+              if w.jet_column != 0.0 else none)
+    out = np.empty((b, n))
+    _reward_kernel(prev.dist, state.dist, events.arrived_now, events.success_now,
+                   events.collided_now, state.dw_lin, np.ascontiguousarray(action, np.float64),
+                   caused, pen, column, config.arrival_tol, config.dt, w.progress, w.arrival,
+                   w.success, w.collision, w.team_collision, w.downwash, w.downwash_caused,
+                   w.effort, w.waiting, w.shape, w.jet_column, out)
+    return out
+
+
+@numba.njit(cache=True)
+def _reward_kernel(prev_dist, dist, arrived_now, success_now, collided_now, dw_lin, action,
+                   caused, pen, column, tol, dt, progress, arrival, success, collision, team,
+                   downwash, downwash_caused_w, effort, waiting, shape, jet_column, out):
+    """The terms of :func:`default_reward`, UAV by UAV, summed in the order listed there
+    (a term whose weight is 0 and that is documented as optional is left out, as
+    before)."""
+    n_batch, n = dist.shape
+    for b in range(n_batch):
+        any_hit = False
+        for i in range(n):
+            any_hit = any_hit or collided_now[b, i]
+        for i in range(n):
+            r = progress * (prev_dist[b, i] - dist[b, i])
+            r = r + arrival * (1.0 if arrived_now[b, i] else 0.0)
+            r = r + success * (1.0 if success_now[b] else 0.0)
+            r = r + collision * (1.0 if collided_now[b, i] else 0.0)
+            if team != 0.0:
+                r = r + team * (1.0 if any_hit else 0.0)
+            felt = math.sqrt(dw_lin[b, i, 0] * dw_lin[b, i, 0] + dw_lin[b, i, 1]
+                             * dw_lin[b, i, 1] + dw_lin[b, i, 2] * dw_lin[b, i, 2])
+            r = r + downwash * felt * dt
+            if downwash_caused_w != 0.0:
+                r = r + downwash_caused_w * caused[b, i] * dt
+            # summed x, z, then y: the order numpy's einsum("bnk,bnk->bn") takes, whose
+            # values the reward had before this kernel
+            a2 = action[b, i, 0] * action[b, i, 0] + action[b, i, 2] * action[b, i, 2] + (
+                action[b, i, 1] * action[b, i, 1])
+            r = r + effort * a2 * dt
+            if waiting != 0.0:
+                r = r + waiting * (1.0 if dist[b, i] > tol else 0.0) * dt
+            if shape != 0.0:
+                r = r + shape * pen[b, i] * dt
+            if jet_column != 0.0:
+                r = r + jet_column * column[b, i] * dt
+            out[b, i] = r

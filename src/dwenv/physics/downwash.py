@@ -446,7 +446,7 @@ def _check_shapes(pos, rot, thrust=None):
         raise ValueError(f"rot has shape {rot.shape}: expected {lead + (3, 3)} to match pos")
     if thrust is not None and thrust.shape != lead:
         raise ValueError(f"thrust_per_mass has shape {thrust.shape}: expected {lead}")
-    return lead, lead[-1], int(np.prod(lead[:-1], dtype=np.int64))
+    return lead, lead[-1], math.prod(lead[:-1])
 
 
 def jet_hits(pos, rot, params: DownwashParams, search: str = "auto") -> np.ndarray:

@@ -105,7 +105,7 @@ def _tan(angle: float) -> float:
 @numba.njit(cache=True, inline="always")
 def _thrust(rot, i, wx, wy, wz, t_min, t_max):
     """Eq. 2 per unit mass for UAV ``i`` of ``rot (M, 3, 3)``, clipped to the bounds."""
-    t = rot[i, 0, 2] * wx + rot[i, 1, 2] * wy + rot[i, 2, 2] * wz
+    t = rot[i, 0, 2] * wx + rot[i, 1, 2] * wy + rot[i, 2, 2] * wz  # eq. 2
     return min(max(t, t_min), t_max)
 
 
@@ -156,7 +156,7 @@ def _integrate_kernel(pos, vel, att, rate, thrust, rot, dw_lin, dw_ang, setpoint
     velocity, position, and (unless ``point``) the attitude oscillator."""
     for i in range(pos.shape[0]):
         for a in range(3):
-            acc[i, a] = thrust[i] * rot[i, a, 2] + dw_lin[i, a]
+            acc[i, a] = thrust[i] * rot[i, a, 2] + dw_lin[i, a]  # eq. 1 per unit mass, + a_dw
         acc[i, 2] -= g
         for a in range(3):
             vel[i, a] = vel[i, a] + acc[i, a] * h
@@ -228,7 +228,7 @@ def step(state: UAVState, acc_cmd, dt: float, quad: QuadrotorParams,
     if acc_cmd.shape != state.pos.shape:
         raise ValueError(f"acc_cmd has shape {acc_cmd.shape}: expected {state.pos.shape}")
     lead = state.pos.shape[:-1]
-    m = int(np.prod(lead, dtype=np.int64))
+    m = math.prod(lead)
     want = np.empty((m, 3))
     axis = np.empty((m, 3))
     _command_kernel(np.ascontiguousarray(acc_cmd).reshape(m, 3), quad.g, _tan(quad.tilt_max),

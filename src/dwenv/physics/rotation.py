@@ -54,11 +54,25 @@ def attitude_from_axis(axis: np.ndarray) -> np.ndarray:
     Returns:
         ``(..., 2)`` roll and pitch in rad.
     """
-    nx, ny, nz = axis[..., 0], axis[..., 1], axis[..., 2]
+    axis = np.ascontiguousarray(axis, dtype=np.float64)
+    parts = np.empty((4,) + axis.shape[:-1])
+    _axis_parts_kernel(axis.reshape(-1, 3), parts.reshape(4, -1))
+    neg_ny, horiz, nx, nz = parts
     att = np.empty(axis.shape[:-1] + (2,), dtype=np.float64)
-    att[..., 0] = np.arctan2(-ny, np.hypot(nx, nz))
+    att[..., 0] = np.arctan2(neg_ny, horiz)
     att[..., 1] = np.arctan2(nx, nz)
     return att
+
+
+@numba.njit(cache=True)
+def _axis_parts_kernel(axis, parts):
+    """``(-ny, hypot(nx, nz), nx, nz)`` as contiguous rows, for numpy's ``arctan2`` (whose
+    values the attitude is defined by; ``math.hypot`` gives numpy's bits)."""
+    for i in range(axis.shape[0]):
+        parts[0, i] = -axis[i, 1]
+        parts[1, i] = math.hypot(axis[i, 0], axis[i, 2])
+        parts[2, i] = axis[i, 0]
+        parts[3, i] = axis[i, 2]
 
 
 def tilt_angle(att: np.ndarray) -> np.ndarray:
