@@ -176,6 +176,22 @@ def test_neighbor_grid_matches_brute_force():
         np.testing.assert_array_equal(idx[i, :count[i]], want)
 
 
+@pytest.mark.parametrize("offset", [0.0, 1000.0])
+def test_neighbor_grid_keeps_ties_on_a_lattice_far_from_the_origin(offset):
+    # a flat lattice: many equal distances, and UAVs on cell boundaries, where a skipped
+    # column must not hide an equally near UAV of lower index
+    g = np.arange(12) * 0.5
+    x, y = np.meshgrid(g, g, indexing="ij")
+    pos = np.stack([x.ravel(), y.ravel(), np.ones(x.size)], -1) + offset
+    idx, count = nearest_within(pos, 6, 1.0)
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+    np.fill_diagonal(d, np.inf)
+    for i in range(len(pos)):
+        within = np.flatnonzero(d[i] < 1.0)
+        want = within[np.lexsort((within, d[i, within]))][:6]
+        np.testing.assert_array_equal(idx[i, :count[i]], want)
+
+
 def test_orca_params_validation():
     with pytest.raises(ValueError, match="velocity_source = 'x'"):
         OrcaParams(velocity_source="x")

@@ -79,9 +79,17 @@ def _window(cell, i, nx, ny, nz):
             min(cz + 2, nz))
 
 
+_COLUMN_ORDER = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1],
+                          [-1, -1]], dtype=np.int64)  # own column first, corners last
+
+
 @numba.njit(cache=True)
 def knn_grid(pos, k, rng, idx, count):
-    """Fill ``idx (N, k)`` and ``count (N,)`` for positions ``pos (N, 3)``."""
+    """Fill ``idx (N, k)`` and ``count (N,)`` for positions ``pos (N, 3)``.
+
+    Each UAV scans its own column of cells first, then the eight around it; once its list
+    is full, a column whose horizontal distance from the UAV exceeds the list's farthest
+    entry is skipped (it holds no nearer UAV)."""
     n = pos.shape[0]
     if k == 0 or n < 2:
         count[:] = 0
@@ -89,37 +97,53 @@ def knn_grid(pos, k, rng, idx, count):
     rng2 = rng * rng
     order = np.empty(n, dtype=np.int64)
     spos = np.empty((n, 3))
-    start, _, nx, ny, nz, cell = _build_cells(pos, rng, order, spos)
+    start, side, nx, ny, nz, cell = _build_cells(pos, rng, order, spos)
+    lox, loy = pos[0, 0], pos[0, 1]  # the grid's corner, as _build_cells takes it
+    for i in range(n):
+        lox = min(lox, pos[i, 0])
+        loy = min(loy, pos[i, 1])
+    # cell assignment rounds at the coordinates' scale
+    tol = 1e-9 * (1.0 + abs(lox) + abs(loy) + (nx + ny) * side)
     dist = np.empty(k)
     for i in range(n):
         m = 0
         px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
-        x0, x1, y0, y1, z0, z1 = _window(cell, i, nx, ny, nz)
-        for cx in range(x0, x1):
-            for cy in range(y0, y1):
-                col = (cx * ny + cy) * nz
-                for s in range(start[col + z0], start[col + z1]):
-                    ex = spos[s, 0] - px
-                    ey = spos[s, 1] - py
-                    ez = spos[s, 2] - pz
-                    d2 = ex * ex + ey * ey + ez * ez
-                    if d2 >= rng2:
-                        continue
-                    j = order[s]
-                    if j == i or (m == k and (d2 > dist[k - 1] or (
-                            d2 == dist[k - 1] and j > idx[i, k - 1]))):
-                        continue
-                    slot = m if m < k else k - 1
-                    if m < k:
-                        m += 1
-                    # insertion: shift back while strictly nearer (or equal, lower index)
-                    while slot > 0 and (d2 < dist[slot - 1] or (
-                            d2 == dist[slot - 1] and j < idx[i, slot - 1])):
-                        dist[slot] = dist[slot - 1]
-                        idx[i, slot] = idx[i, slot - 1]
-                        slot -= 1
-                    dist[slot] = d2
-                    idx[i, slot] = j
+        cx0, cy0, cz0 = cell[i, 0], cell[i, 1], cell[i, 2]
+        z0, z1 = max(cz0 - 1, 0), min(cz0 + 2, nz)
+        fx, fy = px - (lox + cx0 * side), py - (loy + cy0 * side)  # place in its column
+        for q in range(9):
+            ox, oy = _COLUMN_ORDER[q, 0], _COLUMN_ORDER[q, 1]
+            cx, cy = cx0 + ox, cy0 + oy
+            if cx < 0 or cx >= nx or cy < 0 or cy >= ny:
+                continue
+            if m == k:  # the column's nearest point, less a margin for rounding
+                gx = 0.0 if ox == 0 else max((side - fx if ox > 0 else fx) - tol, 0.0)
+                gy = 0.0 if oy == 0 else max((side - fy if oy > 0 else fy) - tol, 0.0)
+                if gx * gx + gy * gy > dist[k - 1]:
+                    continue
+            col = (cx * ny + cy) * nz
+            for s in range(start[col + z0], start[col + z1]):
+                ex = spos[s, 0] - px
+                ey = spos[s, 1] - py
+                ez = spos[s, 2] - pz
+                d2 = ex * ex + ey * ey + ez * ez
+                if d2 >= rng2:
+                    continue
+                j = order[s]
+                if j == i or (m == k and (d2 > dist[k - 1] or (
+                        d2 == dist[k - 1] and j > idx[i, k - 1]))):
+                    continue
+                slot = m if m < k else k - 1
+                if m < k:
+                    m += 1
+                # insertion: shift back while strictly nearer (or equal, lower index)
+                while slot > 0 and (d2 < dist[slot - 1] or (
+                        d2 == dist[slot - 1] and j < idx[i, slot - 1])):
+                    dist[slot] = dist[slot - 1]
+                    idx[i, slot] = idx[i, slot - 1]
+                    slot -= 1
+                dist[slot] = d2
+                idx[i, slot] = j
         count[i] = m
 
 
