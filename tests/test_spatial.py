@@ -8,7 +8,6 @@ import pytest
 
 import dwenv
 from dwenv.core import engine, observation, reward
-from dwenv.core.neighbors import pairs_within
 from dwenv.physics import downwash
 
 
@@ -56,18 +55,6 @@ def test_env_steps_through_the_grid_equal_all_pairs(monkeypatch, shape, metric):
     assert n_pairs > 0 and grid[-1][0].in_jet.any()  # the test saw contacts and jets
     assert (grid[-1][2].shape_depth > 0).any()
     assert np.abs(grid[-1][3]).sum() > 0
-
-
-def test_pairs_within_is_the_upper_triangle_in_order():
-    rng = np.random.default_rng(0)
-    pos = rng.uniform(0, 5, (3, 300, 3))
-    got = pairs_within(pos, 0.7)
-    rel = pos[:, None] - pos[:, :, None]
-    d = np.sqrt((rel**2).sum(-1))
-    iu, ju = np.triu_indices(300, 1)
-    bb, pp = np.nonzero(d[:, iu, ju] < 0.7)
-    assert len(got) > 100
-    np.testing.assert_array_equal(got, np.stack([bb, iu[pp], ju[pp]], -1))
 
 
 def test_proximity_finds_contacts_closest_pairs_and_depths_of_all_pairs():

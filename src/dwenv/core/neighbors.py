@@ -1,6 +1,7 @@
 """Neighbours through a uniform grid (not all pairs): the k nearest within a range
-(ORCA's neighbours, the observation's), and every pair within a range (collisions, the
-shape penalty, the smallest separation). Used from ``GRID_FROM`` UAVs on.
+(ORCA's neighbours, the observation's), and the pairs near enough to matter in one scan
+(:func:`proximity`: collisions, the smallest separation, the shape penalty). Used from
+``GRID_FROM`` UAVs on.
 
 Cells are cubes of side at least ``range`` over the UAVs' bounding box (grown when the
 box would hold more than ``8 N`` cells), so every neighbour within range lies in one of
@@ -208,92 +209,6 @@ def observed_neighbors(pos: np.ndarray, k: int, sensing_range: float, z_scale: f
 
 
 @numba.njit(cache=True)
-def _closest_kernel(pos, rng, out):
-    """``out[b]``: the smallest squared centre distance below ``rng**2`` in episode b,
-    ``inf`` where no pair is that close."""
-    n = pos.shape[1]
-    rng2 = rng * rng
-    order = np.empty(n, dtype=np.int64)
-    spos = np.empty((n, 3))
-    for b in range(pos.shape[0]):
-        best = np.inf
-        start, _, nx, ny, nz, cell = _build_cells(pos[b], rng, order, spos)
-        for i in range(n):
-            px, py, pz = pos[b, i, 0], pos[b, i, 1], pos[b, i, 2]
-            x0, x1, y0, y1, z0, z1 = _window(cell, i, nx, ny, nz)
-            for cx in range(x0, x1):
-                for cy in range(y0, y1):
-                    col = (cx * ny + cy) * nz
-                    for s in range(start[col + z0], start[col + z1]):
-                        if order[s] == i:
-                            continue
-                        ex = spos[s, 0] - px
-                        ey = spos[s, 1] - py
-                        ez = spos[s, 2] - pz
-                        d2 = ex * ex + ey * ey + ez * ez
-                        if d2 < rng2 and d2 < best:
-                            best = d2
-        out[b] = best
-
-
-def closest_within(pos: np.ndarray, rng: float) -> np.ndarray:
-    """``(B,)`` smallest centre distance between two UAVs of each episode of
-    ``pos (B, N, 3)`` where it is below ``rng``; ``inf`` where no pair is that close."""
-    pos = np.ascontiguousarray(pos, dtype=np.float64)
-    out = np.empty(pos.shape[0])
-    _closest_kernel(pos, float(rng), out)
-    return np.sqrt(out)
-
-
-@numba.njit(cache=True)
-def _pairs_kernel(pos, rng, out):
-    """Pairs (b, i, j), i < j, with centre distance strictly below ``rng``, in (b, i, j)
-    order, written to ``out`` while it has room. Returns their number."""
-    n_batch, n = pos.shape[0], pos.shape[1]
-    rng2 = rng * rng
-    order = np.empty(n, dtype=np.int64)
-    spos = np.empty((n, 3))
-    row = np.empty(n, dtype=np.int64)
-    total = 0
-    for b in range(n_batch):
-        start, _, nx, ny, nz, cell = _build_cells(pos[b], rng, order, spos)
-        for i in range(n):
-            m = 0
-            px, py, pz = pos[b, i, 0], pos[b, i, 1], pos[b, i, 2]
-            x0, x1, y0, y1, z0, z1 = _window(cell, i, nx, ny, nz)
-            for cx in range(x0, x1):
-                for cy in range(y0, y1):
-                    col = (cx * ny + cy) * nz
-                    for s in range(start[col + z0], start[col + z1]):
-                        ex = spos[s, 0] - px
-                        ey = spos[s, 1] - py
-                        ez = spos[s, 2] - pz
-                        if ex * ex + ey * ey + ez * ez < rng2 and order[s] > i:
-                            row[m] = order[s]
-                            m += 1
-            sort_head(row, m)
-            for q in range(min(m, out.shape[0] - total)):
-                out[total + q, 0] = b
-                out[total + q, 1] = i
-                out[total + q, 2] = row[q]
-            total += m
-    return total
-
-
-def pairs_within(pos: np.ndarray, rng: float) -> np.ndarray:
-    """``(P, 3)`` int array of every pair ``(b, i, j)``, ``i < j``, of ``pos (B, N, 3)``
-    closer than ``rng`` (centre distance), ordered by ``b``, then ``i``, then ``j``: the
-    order of ``np.nonzero`` over the upper triangle of a ``(B, N, N)`` mask."""
-    pos = np.ascontiguousarray(pos, dtype=np.float64)
-    out = np.empty((4 * pos.shape[0] * pos.shape[1], 3), dtype=np.int64)  # usually enough
-    total = _pairs_kernel(pos, float(rng), out)
-    if total > out.shape[0]:  # a dense scene: once more with room for every pair
-        out = np.empty((total, 3), dtype=np.int64)
-        _pairs_kernel(pos, float(rng), out)
-    return out[:total]
-
-
-@numba.njit(cache=True)
 def _typical_spacing(pos_b):
     """``(volume of the bounding box / N) ** (1/3)``: the spacing of N UAVs spread evenly
     over their box (each extent at least 1 mm)."""
@@ -426,43 +341,3 @@ def proximity(pos: np.ndarray, contact_radius: float, body_height: float, shape,
         out = np.empty((total, 3), dtype=np.int64)
         _proximity_kernel(*args, out, closest, depth)
     return out[:total], np.sqrt(closest), depth
-
-
-@numba.njit(cache=True)
-def _max_penetration_kernel(pos, sphere, r_alpha, half_height, reach, out):
-    """``out[b, i]``: the deepest :func:`~dwenv.shapes.penetration_of` of any other UAV
-    of episode b into UAV i's shape; only UAVs closer than ``reach`` (the shape's bounding
-    sphere) can be inside it."""
-    n = pos.shape[1]
-    rng2 = reach * reach
-    order = np.empty(n, dtype=np.int64)
-    spos = np.empty((n, 3))
-    for b in range(pos.shape[0]):
-        start, _, nx, ny, nz, cell = _build_cells(pos[b], reach, order, spos)
-        for i in range(n):
-            best = 0.0
-            px, py, pz = pos[b, i, 0], pos[b, i, 1], pos[b, i, 2]
-            x0, x1, y0, y1, z0, z1 = _window(cell, i, nx, ny, nz)
-            for cx in range(x0, x1):
-                for cy in range(y0, y1):
-                    col = (cx * ny + cy) * nz
-                    for s in range(start[col + z0], start[col + z1]):
-                        ex = spos[s, 0] - px
-                        ey = spos[s, 1] - py
-                        ez = spos[s, 2] - pz
-                        if ex * ex + ey * ey + ez * ez < rng2 and order[s] != i:
-                            best = max(best, penetration_of(sphere, r_alpha, half_height,
-                                                            ex, ey, ez))
-            out[b, i] = best
-
-
-def max_penetration(pos: np.ndarray, shape) -> np.ndarray:
-    """``(B, N)`` deepest penetration (0..1) of any other UAV of ``pos (B, N, 3)`` into
-    each UAV's :class:`~dwenv.shapes.Shape`, through the grid."""
-    pos = np.ascontiguousarray(pos, dtype=np.float64)
-    reach = shape.r_alpha if shape.kind == "sphere" else math.hypot(shape.r_alpha,
-                                                                    shape.half_height)
-    out = np.empty(pos.shape[:2])
-    _max_penetration_kernel(pos, shape.kind == "sphere", shape.r_alpha, shape.half_height,
-                            reach * (1.0 + 1e-9), out)
-    return out

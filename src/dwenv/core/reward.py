@@ -9,7 +9,7 @@ import numba
 import numpy as np
 
 from dwenv.config import EnvConfig
-from dwenv.core.neighbors import GRID_FROM, max_penetration
+from dwenv.core.neighbors import GRID_FROM, proximity
 from dwenv.core.state import EnvState
 from dwenv.shapes import Shape
 
@@ -27,7 +27,7 @@ def shape_penetration(config: EnvConfig, pos: np.ndarray, shape: Shape | None = 
         return pen.max(axis=-1)
     # only UAVs inside the region's bounding sphere can penetrate it: found through the
     # grid (the offset's depth is symmetric, so each UAV's own scan finds its deepest)
-    return max_penetration(pos, shape)
+    return proximity(pos, 0.0, 0.0, shape, closest_range=np.zeros(pos.shape[0]))[2]
 
 
 def downwash_caused(state: EnvState) -> np.ndarray:
