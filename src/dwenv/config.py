@@ -6,6 +6,7 @@ and the allowed range. Change it with ``dataclasses.replace`` or ``EnvConfig.fro
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, Literal
@@ -283,9 +284,10 @@ class EnvConfig:
     def n_uavs(self) -> int:
         return self._scenario.n_uavs
 
-    @property
+    @functools.cached_property
     def interaction(self) -> Shape:
-        """The interaction shape (one concept for env, planners and renderer)."""
+        """The interaction shape (one concept for env, planners and renderer); built once
+        per config (the env reads it every step)."""
         return Shape(self.shape, self.r_alpha, self.h_alpha)
 
     @property

@@ -108,6 +108,7 @@ def knn_grid(pos, k, rng, idx, count):
     dist = np.empty(k)
     for i in range(n):
         m = 0
+        lim = rng2  # nothing farther can enter: the range, then the list's k-th once full
         px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
         cx0, cy0, cz0 = cell[i, 0], cell[i, 1], cell[i, 2]
         z0, z1 = max(cz0 - 1, 0), min(cz0 + 2, nz)
@@ -120,7 +121,7 @@ def knn_grid(pos, k, rng, idx, count):
             if m == k:  # the column's nearest point, less a margin for rounding
                 gx = 0.0 if ox == 0 else max((side - fx if ox > 0 else fx) - tol, 0.0)
                 gy = 0.0 if oy == 0 else max((side - fy if oy > 0 else fy) - tol, 0.0)
-                if gx * gx + gy * gy > dist[k - 1]:
+                if gx * gx + gy * gy > lim:
                     continue
             col = (cx * ny + cy) * nz
             for s in range(start[col + z0], start[col + z1]):
@@ -128,11 +129,10 @@ def knn_grid(pos, k, rng, idx, count):
                 ey = spos[s, 1] - py
                 ez = spos[s, 2] - pz
                 d2 = ex * ex + ey * ey + ez * ez
-                if d2 >= rng2:
+                if d2 > lim or d2 >= rng2:
                     continue
                 j = order[s]
-                if j == i or (m == k and (d2 > dist[k - 1] or (
-                        d2 == dist[k - 1] and j > idx[i, k - 1]))):
+                if j == i or (m == k and d2 == dist[k - 1] and j > idx[i, k - 1]):
                     continue
                 slot = m if m < k else k - 1
                 if m < k:
@@ -145,6 +145,8 @@ def knn_grid(pos, k, rng, idx, count):
                     slot -= 1
                 dist[slot] = d2
                 idx[i, slot] = j
+                if m == k:
+                    lim = dist[k - 1]
         count[i] = m
 
 
