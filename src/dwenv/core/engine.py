@@ -80,9 +80,10 @@ def _min_separation(pos: np.ndarray) -> np.ndarray:
     return proximity(pos, 0.0, 0.0, Shape())[1]
 
 
-def _min_separation_all_pairs(pos: np.ndarray) -> np.ndarray:
+def _min_separation_all_pairs(pos: np.ndarray, rel: np.ndarray | None = None) -> np.ndarray:
+    """All pairs; ``rel``: the offsets ``pos[:, None] - pos[:, :, None]`` where known."""
     n = pos.shape[1]
-    rel = pos[:, None] - pos[:, :, None]
+    rel = pos[:, None] - pos[:, :, None] if rel is None else rel
     d = np.sqrt(np.einsum("bijk,bijk->bij", rel, rel))
     d[:, np.arange(n), np.arange(n)] = np.inf
     return d.min(axis=(1, 2))
@@ -138,7 +139,8 @@ def _proximity(config: EnvConfig, pos: np.ndarray, closest_range=None, live=None
     pen = config.interaction.penetration(rel)
     pen[:, np.arange(n), np.arange(n)] = 0.0
     depth = pen.max(axis=-1) if n else np.zeros((b, 0))
-    return pairs, _min_separation(pos), depth
+    closest = _min_separation_all_pairs(pos, rel) if n >= 2 else np.full(b, np.inf)
+    return pairs, closest, depth
 
 
 def step(config: EnvConfig, state: EnvState, action: np.ndarray,
