@@ -144,10 +144,12 @@ def test_learned_policy_through_the_evaluator():
     model = sb3.PPO("MlpPolicy", venv, n_steps=32, batch_size=96, n_epochs=1, seed=0)
     res = evaluate(SB3Policy(model), venv.config, episodes=2, progress=False)
     assert res.aggregates["episodes"] == 2
+    # a config observing other neighbours: the model reads its own count off its input
+    other = venv.config.replace(n_neighbors=2)
+    SB3Policy(model).reset(other, engine.reset(other, [np.random.default_rng(0)]))
     with pytest.raises(ValueError, match="n_neighbors and the residual must match"):
-        SB3Policy(model).reset(venv.config.replace(n_neighbors=2),
-                               engine.reset(venv.config.replace(n_neighbors=2),
-                                            [np.random.default_rng(0)]))
+        SB3Policy(model, observation={"n_neighbors": 2}).reset(
+            other, engine.reset(other, [np.random.default_rng(0)]))
 
 
 def test_rl_md_quick_start_runs_as_written():

@@ -384,6 +384,18 @@ def cmd_train(args: argparse.Namespace) -> int:
     return train_main(args.train_args, prog="dwenv train")
 
 
+def cmd_distill(args: argparse.Namespace) -> int:
+    try:
+        import stable_baselines3  # noqa: F401
+        import torch  # noqa: F401
+    except ModuleNotFoundError as exc:
+        raise ValueError(f"dwenv distill needs the 'train' extra ({exc.name} is missing): pip "
+                         "install torch==2.13.0 && pip install 'dwenv[train]'") from None
+    from dwenv.distillation import main as distill_main
+
+    return distill_main(args.distill_args, prog="dwenv distill")
+
+
 def cmd_flocking_factors(args: argparse.Namespace) -> int:
     from dwenv.experiments import flocking_factors as ff
 
@@ -530,6 +542,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the training harness's arguments")
     p.set_defaults(func=cmd_train)
 
+    p = sub.add_parser("distill", help="teach a plain network to fly as a teacher policy "
+                                       "does (DAgger; dwenv distill --help lists its "
+                                       "arguments)", add_help=False)
+    p.add_argument("distill_args", nargs=argparse.REMAINDER,
+                   help="the distillation job's arguments")
+    p.set_defaults(func=cmd_distill)
+
     p = sub.add_parser("flocking-factors", help="why flocking fails Table 1: one row per "
                                                 "choice that differs from a prototype")
     p.add_argument("--episodes", type=int, default=40)
@@ -634,6 +653,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     if argv[:1] == ["train"]:  # every further argument, --help too, is the harness's
         args = argparse.Namespace(command="train", func=cmd_train, train_args=argv[1:])
+    elif argv[:1] == ["distill"]:
+        args = argparse.Namespace(command="distill", func=cmd_distill,
+                                  distill_args=argv[1:])
     else:
         args = parser.parse_args(argv)
     try:

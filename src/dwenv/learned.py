@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from dwenv.core.observation import observe
+from dwenv.core.observation import NEIGHBOR_FEATURES, SELF_FEATURES, observe
 from dwenv.residual import ResidualSpec, augment, combine
 from dwenv.shapes import Shape
 from dwenv.validation import check_int
@@ -68,6 +68,14 @@ def observation_options(args: dict | None) -> dict:
     return {k: args[k] for k in OBSERVATION_FIELDS if args and k in args}
 
 
+def observed_neighbors(actor_dim: int, residual: bool) -> int | None:
+    """How many neighbours a network with ``actor_dim`` inputs observes (``None`` if the
+    size fits no observation layout)."""
+    k, rest = divmod(actor_dim - len(SELF_FEATURES) - (3 if residual else 0),
+                     len(NEIGHBOR_FEATURES))
+    return k if k >= 0 and not rest else None
+
+
 class SB3Policy:
     """A Stable-Baselines3 model (trained on :class:`dwenv.sb3.DownwashVecEnv`) as a
     batched policy: every UAV's observation goes through the shared network at once.
@@ -81,6 +89,7 @@ class SB3Policy:
         observation: EnvConfig overrides for what the model observes (``n_neighbors``,
             ``neighbor_metric``): the model sees the episode as it was trained to, whatever
             the evaluation config says. For a path, taken from the training arguments.
+            Where ``n_neighbors`` is not given, it is read off the network's input size.
         action_repeat: The control steps the model holds each action for, its own
             control rate (``EnvConfig.action_repeat`` of its training). Under a config
             with a faster rate the policy holds its action for the difference, so it acts
@@ -118,11 +127,17 @@ class SB3Policy:
             raise ValueError(f"SB3Policy observation = {observation!r}: only "
                              f"{OBSERVATION_FIELDS} may be set")
         self.observation = dict(observation or {})
+        self.model = model
+        if "n_neighbors" not in self.observation:
+            # Models saved before the field was recorded: their input size says how many
+            # neighbours they observe, so they fly under a config that observes others.
+            k = observed_neighbors(self._actor_dim(), residual is not None)
+            if k is not None:
+                self.observation["n_neighbors"] = k
         if action_repeat is not None:
             check_int("SB3Policy", "action_repeat", action_repeat, 1)
         self.action_repeat = action_repeat
         self._held = None  # the last action, held between the model's decisions
-        self.model = model
         self.deterministic = deterministic
         self.residual = residual
         self._base = residual.make_base() if residual is not None else None

@@ -421,8 +421,10 @@ def append_eval(out: Path, row: dict) -> None:
         w.writerow(row)
 
 
-def plot_learning_curve(out: Path) -> Path | None:
-    """``learning_curve.png`` from ``eval.csv``: held-out rates and episode time by step."""
+def plot_learning_curve(out: Path, x_key: str = "step", x_scale: float = 1e6,
+                        x_label: str = "agent-steps (millions)") -> Path | None:
+    """``learning_curve.png`` from ``eval.csv``: held-out rates and episode time by step
+    (or by the column ``x_key``, divided by ``x_scale``)."""
     path = out / "eval.csv"
     if not path.exists():
         return None
@@ -433,7 +435,7 @@ def plot_learning_curve(out: Path) -> Path | None:
 
     with path.open() as fh:
         rows = list(csv.DictReader(fh))
-    step = [int(r["step"]) / 1e6 for r in rows]
+    step = [float(r[x_key]) / x_scale for r in rows]
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
     for key in ("success_rate", "collision_rate", "stuck_rate"):
         ax[0].plot(step, [float(r[key]) for r in rows], marker=".", label=key)
@@ -444,7 +446,7 @@ def plot_learning_curve(out: Path) -> Path | None:
         ax[1].plot(step, [float(r["episode_time_mean"]) for r in rows], marker=".")
     ax[1].set_ylabel("mean held-out episode time (s)")
     for a in ax:
-        a.set_xlabel("agent-steps (millions)")
+        a.set_xlabel(x_label)
         a.grid(alpha=0.3)
     fig.tight_layout()
     png = out / "learning_curve.png"

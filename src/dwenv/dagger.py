@@ -1,0 +1,134 @@
+"""DAgger: teach a network to fly as a teacher policy does, on the states it reaches itself.
+
+Behaviour cloning alone (regressing the network on the teacher's own episodes) fails in a
+crowd: the network's small errors take it to states the teacher never visits, and there
+it has nothing to imitate (docs/RL.md, "Distilled policies"). DAgger (Ross, Gordon and
+Bagnell, 2011) flies each iteration's episodes with a mixture, the teacher with
+probability ``beta`` per episode and the network otherwise, labels every visited state
+with the teacher's action, and refits the network on everything gathered so far.
+
+The teacher is any :class:`dwenv.policy.Policy` (a residual model, a scripted planner);
+the student is an SB3 ``ActorCriticPolicy`` whose mean action is fitted by least squares,
+so the result is a plain SB3 PPO model: ``SB3Policy`` flies it, and ``train/ppo.py
+--init-from`` can fine-tune it. This module holds the two steps (:func:`collect`,
+:func:`fit_actor`); :mod:`dwenv.distillation` runs them as a resumable job.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dwenv.core import engine
+from dwenv.core.observation import observe
+from dwenv.evaluation import no_reward
+
+
+def collect(teacher, student, config, episodes: int, seed: int, beta: float,
+            every: int = 4, obs_config=None, batch_size: int = 20):
+    """Fly ``episodes`` episodes and label the states they visit with the teacher's actions.
+
+    Args:
+        teacher: The policy whose actions are the labels (:class:`dwenv.policy.Policy`).
+        student: The policy flown when the teacher is not (``None``: the teacher flies
+            every episode, as ``beta = 1``).
+        config: The env config flown. Its ``terminate_on_collision`` decides whether an
+            episode goes on after a collision (more states near conflicts) or ends.
+        episodes: Episodes flown; episode ``k`` is drawn from ``default_rng(seed + k)``.
+        seed: First episode seed.
+        beta: Probability that the teacher flies an episode (drawn once per episode from
+            ``default_rng(seed)``), in [0, 1].
+        every: Record every ``every``-th control step of each live episode (consecutive
+            steps are nearly the same state).
+        obs_config: The config the student observes with (its ``n_neighbors`` and
+            ``neighbor_metric``); ``None``: ``config``.
+        batch_size: Episodes flown at once.
+
+    Returns:
+        ``(obs, actions, flown_by_student)``: ``(M, D)`` float32 student observations,
+        ``(M, 3)`` float32 teacher actions, and for each episode flown by the student
+        whether it succeeded (a list of bools).
+    """
+    if not 0.0 <= beta <= 1.0:
+        raise ValueError(f"beta = {beta!r}: must be in [0, 1]")
+    for name, value in (("episodes", episodes), ("every", every), ("batch_size", batch_size)):
+        if not (isinstance(value, int) and value >= 1):
+            raise ValueError(f"{name} = {value!r}: must be an integer >= 1")
+    obs_config = config if obs_config is None else obs_config
+    teacher_flies = np.random.default_rng(seed).random(episodes) < beta
+    if student is None:
+        teacher_flies[:] = True
+    xs, ys, outcomes = [], [], []
+    for first in range(0, episodes, batch_size):
+        ks = np.arange(first, min(episodes, first + batch_size))
+        state = engine.reset(config, [np.random.default_rng(seed + int(k)) for k in ks])
+        by_teacher = teacher_flies[ks]
+        teacher.reset(config, state)
+        if not by_teacher.all():
+            student.reset(config, state)
+        while not state.done.all():
+            label = teacher.act(config, state)
+            if by_teacher.all():
+                flown = label
+            else:
+                flown = np.where(by_teacher[:, None, None], label, student.act(config, state))
+            live = ~state.done & (state.steps % every == 0)
+            if live.any():
+                obs = observe(obs_config, state)
+                xs.append(obs[live].reshape(-1, obs.shape[-1]).astype(np.float32))
+                ys.append(label[live].reshape(-1, 3).astype(np.float32))
+            state, _, _ = engine.step(config, state, flown, reward_fn=no_reward)
+        outcomes += [bool(s) for s, t in zip(state.success, by_teacher, strict=True) if not t]
+    dim = observe(obs_config, engine.reset(config, [np.random.default_rng(seed)])).shape[-1]
+    obs = np.concatenate(xs) if xs else np.zeros((0, dim), np.float32)
+    act = np.concatenate(ys) if ys else np.zeros((0, 3), np.float32)
+    return obs, act, outcomes
+
+
+def standardizer(obs: np.ndarray):
+    """``(mean, std)`` lists of ``obs``'s columns for :class:`dwenv.extractors.Standardize`
+    (a std of 0, a feature that never varies, reads as 1)."""
+    mean = obs.mean(axis=0, dtype=np.float64)
+    std = obs.std(axis=0, dtype=np.float64)
+    return mean.tolist(), np.where(std > 1e-6, std, 1.0).tolist()
+
+
+def actor_mean(policy, obs):
+    """The SB3 policy's mean action (before any clipping) for a float tensor of
+    observations: what ``predict(deterministic=True)`` returns for a Gaussian policy."""
+    features = policy.extract_features(obs, policy.pi_features_extractor)
+    return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+
+def fit_actor(policy, obs: np.ndarray, actions: np.ndarray, updates: int, seed: int,
+              batch_size: int = 1024, learning_rate: float = 1e-3) -> float:
+    """Fit ``policy``'s mean action to ``actions`` by least squares: ``updates`` Adam steps
+    on minibatches drawn (with replacement) from ``seed``, so the cost of a fit does not
+    grow with the rows gathered; the value network and the log-std are left alone.
+
+    Returns the mean squared error over the last tenth of the updates.
+    """
+    import torch
+
+    if len(obs) != len(actions) or len(obs) == 0:
+        raise ValueError(f"obs ({len(obs)} rows) and actions ({len(actions)} rows) must be "
+                         "the same non-zero length")
+    params = [*policy.pi_features_extractor.parameters(),
+              *policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
+    params = list({id(p): p for p in params}.values())  # a shared extractor appears once
+    optimizer = torch.optim.Adam(params, lr=learning_rate)
+    x = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))
+    y = torch.from_numpy(np.ascontiguousarray(actions, dtype=np.float32))
+    gen = torch.Generator().manual_seed(int(seed))
+    policy.set_training_mode(True)
+    tail = max(1, updates // 10)
+    loss_sum = 0.0
+    for step in range(updates):
+        idx = torch.randint(len(x), (batch_size,), generator=gen)
+        loss = ((actor_mean(policy, x[idx]) - y[idx]) ** 2).mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        if step >= updates - tail:
+            loss_sum += loss.item()
+    policy.set_training_mode(False)
+    return loss_sum / tail

@@ -1,0 +1,300 @@
+"""Distil a teacher policy into a plain network by DAgger: a resumable job (docs/RL.md).
+
+    dwenv distill --teacher ppo:residual_orca_jet_fade --iterations 12 --out runs/distill
+    dwenv distill --out runs/distill --resume        # continue after a kill
+
+Reads top to bottom: arguments, the student (a new SB3 PPO model or the last
+iteration's), then per iteration: collect (:func:`dwenv.dagger.collect`), fit on every
+row gathered so far (:func:`dwenv.dagger.fit_actor`), save, evaluate on held-out seeds.
+Outputs under ``--out``: ``data/iter_NNN.npz`` (each iteration's rows),
+``checkpoints/iter_NNN.zip``, ``progress.json`` (the last finished iteration),
+``eval.csv`` and ``learning_curve.png``, ``final.zip``, ``args.json`` (the student's
+:class:`dwenv.training.TrainArgs`, so ``SB3Policy``, ``dwenv eval --policy ppo:...`` and
+``train/ppo.py --init-from`` read it as any trained model) and ``distill.json`` (these
+arguments). A resumed job refits from the same rows with the same seeds, so it ends
+where an unbroken one does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dwenv.validation import check_choice, check_int
+
+ACTIVATIONS = ("relu", "tanh")
+
+
+@dataclass
+class DistillArgs:
+    """Every setting of a distillation job (a JSON ``--config`` file holds the same keys)."""
+
+    teacher: str = "ppo:residual_orca_jet_fade"
+    """the policy imitated: ppo:MODEL (a committed name or a .zip) or a planner name"""
+    teacher_rule: str = "vehicle"
+    """a scripted teacher's horizon rule (a ppo: teacher brings its own)"""
+    student: dict = field(default_factory=lambda: {"action_repeat": 1, "n_neighbors": 10,
+                                                   "log_std_init": -2.0})
+    """the student's TrainArgs overrides: its env (scenario, shape, env, ...), what it
+    observes (n_neighbors, neighbor_metric), its exploration noise for a later PPO
+    fine-tune (log_std_init) and its control rate (action_repeat, which must be the
+    teacher's: the labels are the teacher's actions at every control step)"""
+    net_arch: list = field(default_factory=lambda: [512, 512, 256])
+    """the student's hidden layers (policy and value networks)"""
+    activation: str = "relu"
+    """its hidden activation: relu or tanh (SB3's default); relu fitted the teacher with
+    a third less error at the same size"""
+    standardize: bool = True
+    """standardise the observation with the first iteration's mean and std
+    (dwenv.extractors.Standardize)"""
+    mix: list = field(default_factory=list)
+    """EnvConfig overrides over the student's env, one config per episode batch in turn
+    (e.g. several fleet sizes); empty: the student's own config"""
+    iterations: int = 12
+    """DAgger iterations (each: collect, refit, save, evaluate)"""
+    episodes: int = 40
+    """episodes flown per iteration"""
+    betas: list = field(default_factory=lambda: [1.0, 0.5, 0.25, 0.0])
+    """probability that the teacher flies an episode, per iteration; after the list,
+    its last value"""
+    every: int = 4
+    """record every this many control steps of each episode"""
+    continue_after_collision: bool = True
+    """collection episodes fly on after a collision (the states a student reaches when
+    it errs); held-out evaluations always end at the first one"""
+    updates: int = 800
+    """minibatch updates of the fit per iteration, drawn from all rows gathered so far"""
+    batch_size: int = 1024
+    learning_rate: float = 1e-3
+    seed: int = 0
+    """job seed: collection episodes of iteration i start at 600000 + seed * 100000 +
+    i * 1000 (away from the held-out seeds), fits shuffle from seed + i"""
+    eval_episodes: int = 30
+    eval_seed: int = 100_000
+    out: str = "runs/distill"
+    resume: bool = False
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        own = "DistillArgs"
+        for name, lo in (("iterations", 1), ("episodes", 1), ("every", 1), ("updates", 1),
+                         ("batch_size", 1), ("seed", 0), ("eval_episodes", 1)):
+            check_int(own, name, getattr(self, name), lo)
+        if not (isinstance(self.betas, list) and self.betas
+                and all(isinstance(b, (int, float)) and 0 <= b <= 1 for b in self.betas)):
+            raise ValueError(f"{own}.betas = {self.betas!r}: must be a non-empty list of "
+                             "probabilities in [0, 1]")
+        if self.betas[0] != 1:
+            raise ValueError(f"{own}.betas = {self.betas!r}: the first must be 1 (the teacher "
+                             "flies the first iteration, whose rows set the student's input "
+                             "scaling)")
+        check_choice(own, "activation", self.activation, ACTIVATIONS)
+        if not all(isinstance(h, int) and h >= 1 for h in self.net_arch) or not self.net_arch:
+            raise ValueError(f"{own}.net_arch = {self.net_arch!r}: must be a non-empty list of "
+                             "layer widths >= 1")
+        if not self.learning_rate > 0:
+            raise ValueError(f"{own}.learning_rate = {self.learning_rate!r}: must be > 0")
+        if not isinstance(self.mix, list) or not all(isinstance(m, dict) for m in self.mix):
+            raise ValueError(f"{own}.mix = {self.mix!r}: must be a list of EnvConfig override "
+                             "dicts")
+
+    def beta(self, iteration: int) -> float:
+        return float(self.betas[min(iteration, len(self.betas) - 1)])
+
+    def train_args(self):
+        """The student's :class:`TrainArgs` (validated there), its output folder this job's."""
+        from dwenv.training import TrainArgs
+
+        if not isinstance(self.student, dict):
+            raise ValueError(f"DistillArgs.student = {self.student!r}: must be a dict of "
+                             "TrainArgs fields")
+        known = {f.name for f in dataclasses.fields(TrainArgs)}
+        bad = sorted(set(self.student) - known)
+        if bad:
+            raise ValueError(f"DistillArgs.student has unknown TrainArgs field(s) {bad}")
+        return TrainArgs(**{**self.student, "out": self.out, "progress": False})
+
+    def configs(self):
+        """The configs flown in collection: the student's, or its mix laid over it."""
+        from dwenv.overrides import build_config
+
+        args = self.train_args()
+        base, over = args._layers(training=False)
+        if self.continue_after_collision:
+            over = {**over, "terminate_on_collision": False}
+        if not self.mix:
+            return [build_config(base, over)]
+        return [build_config(base, {**over, **extra}) for extra in self.mix]
+
+
+def parse_args(argv=None, prog: str | None = None) -> DistillArgs:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    parser.add_argument("--config", help="JSON file of DistillArgs fields")
+    for f in dataclasses.fields(DistillArgs):
+        flag = "--" + f.name.replace("_", "-")
+        if f.type in ("bool",):
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None)
+        elif f.type in ("list", "dict"):
+            parser.add_argument(flag, type=json.loads, default=None, help="JSON")
+        else:
+            kind = {"int": int, "float": float}.get(f.type, str)
+            parser.add_argument(flag, type=kind, default=None)
+    ns = vars(parser.parse_args(argv))
+    config = ns.pop("config")
+    values = json.loads(Path(config).read_text()) if config else {}
+    values.update({k: v for k, v in ns.items() if v is not None})
+    if values.get("resume"):  # a resumed job keeps its own settings
+        saved = Path(values.get("out", DistillArgs.out)) / "distill.json"
+        if saved.is_file():
+            values = {**json.loads(saved.read_text()), "resume": True,
+                      "progress": values.get("progress", True)}
+    try:
+        return DistillArgs(**values)
+    except TypeError as exc:
+        raise ValueError(f"distill arguments: {exc}") from None
+
+
+def _teacher(args: DistillArgs):
+    from dwenv.policy import make_policy
+
+    return make_policy(args.teacher, rule=args.teacher_rule)
+
+
+def _new_student(args: DistillArgs, train, config, obs: np.ndarray):
+    """A fresh SB3 PPO model for ``config``, its input scaling from ``obs``."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from dwenv.dagger import standardizer
+    from dwenv.sb3 import DownwashVecEnv
+
+    kwargs = {"net_arch": list(args.net_arch), "log_std_init": train.log_std_init,
+              "activation_fn": {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[args.activation]}
+    if args.standardize:
+        from dwenv.extractors import Standardize
+
+        mean, std = standardizer(obs)
+        kwargs.update(features_extractor_class=Standardize,
+                      features_extractor_kwargs={"mean": mean, "std": std})
+    venv = DownwashVecEnv(config, n_envs=1)
+    return PPO("MlpPolicy", venv, seed=train.seed, device="cpu", verbose=0,
+               policy_kwargs=kwargs)
+
+
+def _evaluate(model, config, args: DistillArgs) -> dict:
+    from dwenv.evaluation import evaluate
+    from dwenv.learned import SB3Policy
+
+    result = evaluate(SB3Policy(model, action_repeat=config.action_repeat), config,
+                      episodes=args.eval_episodes, seed=args.eval_seed, progress=False)
+    a = result.aggregates
+    return {"success_rate": a["success_rate"], "collision_rate": a["collision_rate"],
+            "stuck_rate": a["stuck_rate"], "transition_time_mean": a["transition_time_mean"],
+            "episode_time_mean": float(np.mean([r["time"] for r in result.records]))}
+
+
+def main(argv=None, prog: str | None = None) -> int:
+    import torch
+    from stable_baselines3 import PPO
+    from tqdm import tqdm
+
+    from dwenv.dagger import collect, fit_actor
+    from dwenv.learned import SB3Policy
+    from dwenv.provenance import provenance, write_json
+    from dwenv.training import plot_learning_curve
+
+    torch.set_num_threads(1)  # see dwenv.training
+    args = parse_args(argv, prog=prog)
+    train = args.train_args()
+    config = train.env_config()  # held-out evaluations: the student's own config
+    flown = args.configs()
+    out = Path(args.out)
+    (out / "data").mkdir(parents=True, exist_ok=True)
+    (out / "checkpoints").mkdir(exist_ok=True)
+    progress_file = out / "progress.json"
+    done = -1
+    if args.resume and progress_file.is_file():
+        done = int(json.loads(progress_file.read_text())["iteration"])
+    model = None  # made after the first iteration, from its rows
+    if done >= 0:
+        model = PPO.load(out / "checkpoints" / f"iter_{done:03d}.zip", device="cpu")
+        print(f"resuming after iteration {done}")
+    else:
+        write_json(out / "distill.json", dataclasses.asdict(args))
+        write_json(out / "args.json", dataclasses.asdict(train))
+        write_json(out / "config.json", provenance(config))
+    rows = _read_csv(out / "eval.csv")
+    rows = [r for r in rows if int(r["iteration"]) <= done]
+    _write_csv(out / "eval.csv", rows)
+    data = [np.load(out / "data" / f"iter_{i:03d}.npz") for i in range(done + 1)]
+    xs, ys = [d["obs"] for d in data], [d["actions"] for d in data]
+    teacher = _teacher(args)
+    bar = tqdm(total=args.iterations, initial=done + 1, desc="dagger",
+               disable=not args.progress)
+    for it in range(done + 1, args.iterations):
+        start = time.time()
+        beta = args.beta(it)
+        student = (SB3Policy(model, action_repeat=config.action_repeat)
+                   if model is not None else None)
+        got, outcomes = [], []
+        share = np.array_split(np.arange(args.episodes), len(flown))
+        for cfg, ks in zip(flown, share, strict=True):
+            if not len(ks):
+                continue
+            seed = 600_000 + args.seed * 100_000 + it * 1000 + int(ks[0])
+            x, y, won = collect(teacher, student if beta < 1 else None, cfg, len(ks), seed,
+                                beta, every=args.every, obs_config=config)
+            got.append((x, y))
+            outcomes += won
+        x = np.concatenate([g[0] for g in got])
+        y = np.concatenate([g[1] for g in got])
+        np.savez(out / "data" / f"iter_{it:03d}.npz", obs=x, actions=y)
+        xs.append(x)
+        ys.append(y)
+        if model is None:
+            model = _new_student(args, train, config, x)
+        loss = fit_actor(model.policy, np.concatenate(xs), np.concatenate(ys), args.updates,
+                         seed=args.seed + it, batch_size=args.batch_size,
+                         learning_rate=args.learning_rate)
+        model.save(out / "checkpoints" / f"iter_{it:03d}.zip")
+        row = {"iteration": it, "beta": beta, "rows": sum(len(v) for v in xs),
+               "loss": loss, "student_collect_success": (float(np.mean(outcomes))
+                                                         if outcomes else float("nan")),
+               **_evaluate(model, config, args), "seconds": time.time() - start}
+        rows.append(row)
+        _write_csv(out / "eval.csv", rows)
+        write_json(progress_file, {"iteration": it})
+        bar.update(1)
+        print(json.dumps(row))
+    bar.close()
+    model.save(out / "final.zip")
+    plot_learning_curve(out, x_key="iteration", x_scale=1, x_label="DAgger iteration")
+    return 0
+
+
+def _read_csv(path: Path) -> list[dict]:
+    if not path.is_file():
+        return []
+    with path.open() as fh:
+        return list(csv.DictReader(fh))
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    if not rows:
+        return
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,155 @@
+"""DAgger distillation: collection, the actor fit, the resumable job (dwenv.dagger,
+dwenv.distillation)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+import torch  # noqa: E402
+
+from dwenv import EnvConfig  # noqa: E402
+from dwenv.core import engine, observe  # noqa: E402
+from dwenv.dagger import actor_mean, collect, fit_actor  # noqa: E402
+from dwenv.distillation import DistillArgs, main, parse_args  # noqa: E402
+from dwenv.evaluation import evaluate  # noqa: E402
+from dwenv.learned import SB3Policy, observed_neighbors  # noqa: E402
+from dwenv.policy import make_policy  # noqa: E402
+
+SWAP = dict(scenario="swap", scenario_params={"n": 4}, max_time=2.0)
+
+
+def _student(config, arch=(32, 32)):
+    from stable_baselines3 import PPO
+
+    from dwenv.sb3 import DownwashVecEnv
+
+    return PPO("MlpPolicy", DownwashVecEnv(config, n_envs=1), seed=0, device="cpu",
+               policy_kwargs={"net_arch": list(arch), "log_std_init": -2.0})
+
+
+def test_collect_labels_the_teachers_own_episodes_with_its_actions():
+    config = EnvConfig(**SWAP)
+    obs, act, won = collect(make_policy("orca"), None, config, episodes=2, seed=5, beta=1.0,
+                            every=1)
+    assert won == []  # no episode was flown by a student
+    # the same two episodes flown by the teacher alone: one row per UAV and control step
+    res = evaluate(make_policy("orca"), config, episodes=2, seed=5, progress=False)
+    steps = sum(round(r["time"] / config.dt) for r in res.records)
+    assert obs.shape == (steps * 4, observe(config, engine.reset(
+        config, [np.random.default_rng(5)])).shape[-1]) and act.shape == (steps * 4, 3)
+    state = engine.reset(config, [np.random.default_rng(5)])
+    teacher = make_policy("orca")
+    teacher.reset(config, state)
+    np.testing.assert_array_equal(obs[:4], observe(config, state)[0])
+    np.testing.assert_array_equal(act[:4], teacher.act(config, state)[0].astype(np.float32))
+    assert np.abs(act).max() <= 1.0
+    # every k-th step: a quarter of the rows, give or take an episode's last step
+    sparse, _, _ = collect(make_policy("orca"), None, config, episodes=2, seed=5, beta=1.0,
+                           every=4)
+    assert abs(len(sparse) - len(obs) / 4) <= 8
+
+
+def test_collect_with_a_student_flies_the_student_and_reports_its_outcomes():
+    config = EnvConfig(**SWAP)
+    student = SB3Policy(_student(config), action_repeat=1)
+    obs, act, won = collect(make_policy("orca"), student, config, episodes=3, seed=1,
+                            beta=0.0, every=2)
+    assert len(won) == 3 and all(isinstance(w, bool) for w in won)
+    # the student's episodes differ from the teacher's: other states
+    own, _, _ = collect(make_policy("orca"), None, config, episodes=3, seed=1, beta=1.0,
+                        every=2)
+    assert obs.shape[1] == own.shape[1] and not np.array_equal(obs[:len(own)], own[:len(obs)])
+    with pytest.raises(ValueError, match=r"beta = 1.5: must be in \[0, 1\]"):
+        collect(make_policy("orca"), student, config, 1, 0, beta=1.5)
+
+
+def test_fit_actor_reproduces_its_labels():
+    torch.set_num_threads(1)
+    config = EnvConfig(**SWAP)
+    model = _student(config, arch=(64, 64))
+    obs, act, _ = collect(make_policy("nav"), None, config, episodes=4, seed=0, beta=1.0,
+                          every=1)
+    with torch.no_grad():
+        before = float(((actor_mean(model.policy, torch.from_numpy(obs))
+                         - torch.from_numpy(act)) ** 2).mean())
+    loss = fit_actor(model.policy, obs, act, updates=600, seed=0, batch_size=256)
+    assert loss < 0.1 * before
+    # SB3Policy flies the fitted mean, clipped to the action box
+    got = SB3Policy(model, action_repeat=1)
+    state = engine.reset(config, [np.random.default_rng(0)])
+    got.reset(config, state)
+    np.testing.assert_allclose(got.act(config, state)[0], act[:4], atol=0.15)
+    with pytest.raises(ValueError, match="same non-zero length"):
+        fit_actor(model.policy, obs[:3], act[:2], 1, 0)
+
+
+def test_a_model_flies_under_a_config_that_observes_more_neighbours():
+    """n_neighbors is read off the network's input when the model does not say it."""
+    assert observed_neighbors(12 + 6 * 8, False) == 6
+    assert observed_neighbors(12 + 6 * 8 + 3, True) == 6
+    assert observed_neighbors(13, False) is None
+    small = EnvConfig(**SWAP, n_neighbors=2)
+    policy = SB3Policy(_student(small), action_repeat=1)
+    wide = EnvConfig(**SWAP, n_neighbors=3)
+    state = engine.reset(wide, [np.random.default_rng(0)])
+    policy.reset(wide, state)
+    assert policy.act(wide, state).shape == (1, 4, 3)
+
+
+def _job(out, iterations, **extra):
+    student = {"action_repeat": 1, "n_neighbors": 3, **SWAP}
+    return ["--teacher", "orca", "--student", json.dumps(student), "--iterations",
+            str(iterations), "--episodes", "3", "--updates", "20", "--net-arch", "[16, 16]",
+            "--eval-episodes", "2",
+            "--out", str(out), "--no-progress", *sum(([k, v] for k, v in extra.items()), [])]
+
+
+def test_a_resumed_job_ends_where_an_unbroken_one_does(tmp_path):
+    torch.set_num_threads(1)
+    assert main(_job(tmp_path / "whole", 3)) == 0
+    # the same job stopped after two iterations (a kill between them), then resumed
+    assert main(_job(tmp_path / "broken", 2)) == 0
+    (tmp_path / "broken" / "final.zip").unlink()
+    broken = tmp_path / "broken" / "distill.json"
+    broken.write_text(broken.read_text().replace('"iterations": 2', '"iterations": 3'))
+    assert main(_job(tmp_path / "broken", 3) + ["--resume"]) == 0
+
+    def weights(folder):
+        policy = SB3Policy(str(folder / "final.zip"))
+        return [p.detach().numpy() for p in policy.model.policy.parameters()]
+
+    for a, b in zip(weights(tmp_path / "whole"), weights(tmp_path / "broken"), strict=True):
+        np.testing.assert_array_equal(a, b)
+    rows = [(tmp_path / d / "eval.csv").read_text().splitlines() for d in ("whole", "broken")]
+    strip = [[",".join(line.split(",")[:-1]) for line in r] for r in rows]  # drop seconds
+    assert strip[0] == strip[1] and len(strip[0]) == 4
+    # the student is an ordinary trained model: its args say how it observes and acts
+    policy = SB3Policy(str(tmp_path / "whole" / "final.zip"))
+    assert policy.action_repeat == 1 and policy.observation["n_neighbors"] == 3
+    assert (tmp_path / "whole" / "learning_curve.png").stat().st_size > 0
+    # its input scaling came from the first iteration's rows and was saved with it
+    from dwenv.extractors import Standardize
+
+    extractor = policy.model.policy.features_extractor
+    assert isinstance(extractor, Standardize) and float(extractor.std.min()) > 0
+
+
+def test_bad_arguments_are_named(tmp_path):
+    with pytest.raises(ValueError, match=r"DistillArgs.betas = \[2\]"):
+        DistillArgs(betas=[2])
+    with pytest.raises(ValueError, match=r"DistillArgs.betas = \[0.5\]: the first must be 1"):
+        DistillArgs(betas=[0.5])
+    with pytest.raises(ValueError, match="DistillArgs.activation = 'gelu'"):
+        DistillArgs(activation="gelu")
+    with pytest.raises(ValueError, match="DistillArgs.iterations = 0"):
+        DistillArgs(iterations=0)
+    with pytest.raises(ValueError, match=r"unknown TrainArgs field\(s\) \['magic'\]"):
+        DistillArgs(student={"magic": 1}).train_args()
+    config = tmp_path / "job.json"
+    config.write_text('{"nope": 1}')
+    with pytest.raises(ValueError, match="distill arguments: .*'nope'"):
+        parse_args(["--config", str(config)])
