@@ -138,7 +138,7 @@ def test_a_resumed_job_ends_where_an_unbroken_one_does(tmp_path):
     assert isinstance(extractor, Standardize) and float(extractor.std.min()) > 0
 
 
-def test_bad_arguments_are_named(tmp_path):
+def test_bad_arguments_are_named(tmp_path, capsys):
     with pytest.raises(ValueError, match=r"DistillArgs.betas = \[2\]"):
         DistillArgs(betas=[2])
     with pytest.raises(ValueError, match=r"DistillArgs.betas = \[0.5\]: the first must be 1"):
@@ -151,5 +151,6 @@ def test_bad_arguments_are_named(tmp_path):
         DistillArgs(student={"magic": 1}).train_args()
     config = tmp_path / "job.json"
     config.write_text('{"nope": 1}')
-    with pytest.raises(ValueError, match="distill arguments: .*'nope'"):
+    with pytest.raises(SystemExit):
         parse_args(["--config", str(config)])
+    assert "distill arguments: unknown setting(s) ['nope']" in capsys.readouterr().err

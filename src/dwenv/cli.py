@@ -375,22 +375,25 @@ def _provenance_only() -> dict:
     return provenance()
 
 
-def cmd_train(args: argparse.Namespace) -> int:
-    try:
-        from dwenv.training import main as train_main
-    except ModuleNotFoundError as exc:
-        raise ValueError(f"dwenv train needs the 'train' extra ({exc.name} is missing): pip "
-                         "install torch==2.13.0 && pip install 'dwenv[train]'") from None
-    return train_main(args.train_args, prog="dwenv train")
-
-
-def cmd_distill(args: argparse.Namespace) -> int:
+def _needs_train_extra(command: str) -> None:
+    """Refuse ``command`` with the install line when torch or SB3 is missing."""
     try:
         import stable_baselines3  # noqa: F401
         import torch  # noqa: F401
     except ModuleNotFoundError as exc:
-        raise ValueError(f"dwenv distill needs the 'train' extra ({exc.name} is missing): pip "
-                         "install torch==2.13.0 && pip install 'dwenv[train]'") from None
+        raise ValueError(f"dwenv {command} needs the 'train' extra ({exc.name} is missing): "
+                         "pip install torch==2.13.0 && pip install 'dwenv[train]'") from None
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    _needs_train_extra("train")
+    from dwenv.training import main as train_main
+
+    return train_main(args.train_args, prog="dwenv train")
+
+
+def cmd_distill(args: argparse.Namespace) -> int:
+    _needs_train_extra("distill")
     from dwenv.distillation import main as distill_main
 
     return distill_main(args.distill_args, prog="dwenv distill")

@@ -136,30 +136,41 @@ class DistillArgs:
 
 
 def parse_args(argv=None, prog: str | None = None) -> DistillArgs:
+    from dwenv.training import _field_docs
+
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
-    parser.add_argument("--config", help="JSON file of DistillArgs fields")
+    parser.add_argument("--config", metavar="FILE", help="JSON file of these settings' keys "
+                                                         "(flags override it)")
+    docs = _field_docs(DistillArgs)
     for f in dataclasses.fields(DistillArgs):
-        flag = "--" + f.name.replace("_", "-")
-        if f.type in ("bool",):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None)
+        flag, doc = "--" + f.name.replace("_", "-"), docs.get(f.name)
+        if f.type == "bool":
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
+                                help=doc)
         elif f.type in ("list", "dict"):
-            parser.add_argument(flag, type=json.loads, default=None, help="JSON")
+            parser.add_argument(flag, type=json.loads, default=None, help=f"{doc} (JSON)")
         else:
             kind = {"int": int, "float": float}.get(f.type, str)
-            parser.add_argument(flag, type=kind, default=None)
+            parser.add_argument(flag, type=kind, default=None, help=doc)
     ns = vars(parser.parse_args(argv))
-    config = ns.pop("config")
-    values = json.loads(Path(config).read_text()) if config else {}
-    values.update({k: v for k, v in ns.items() if v is not None})
-    if values.get("resume"):  # a resumed job keeps its own settings
-        saved = Path(values.get("out", DistillArgs.out)) / "distill.json"
-        if saved.is_file():
-            values = {**json.loads(saved.read_text()), "resume": True,
-                      "progress": values.get("progress", True)}
     try:
-        return DistillArgs(**values)
-    except TypeError as exc:
-        raise ValueError(f"distill arguments: {exc}") from None
+        config = ns.pop("config")
+        values = json.loads(Path(config).read_text()) if config else {}
+        values.update({k: v for k, v in ns.items() if v is not None})
+        if values.get("resume"):  # a resumed job keeps its own settings
+            saved = Path(values.get("out", DistillArgs.out)) / "distill.json"
+            if saved.is_file():
+                values = {**json.loads(saved.read_text()), "resume": True,
+                          "progress": values.get("progress", True)}
+        known = {f.name for f in dataclasses.fields(DistillArgs)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown setting(s) {unknown}; allowed: {sorted(known)}")
+        args = DistillArgs(**values)
+        args.configs()  # refuse a bad student or mix now, before any work
+        return args
+    except ValueError as exc:  # a bad value: say which and what is allowed
+        parser.error(f"distill arguments: {exc}")
 
 
 def _teacher(args: DistillArgs):

@@ -280,12 +280,12 @@ def parse_args(argv=None, prog: str | None = None) -> TrainArgs:
         parser.error(str(exc))
 
 
-def _field_docs() -> dict:
-    """The docstring under each TrainArgs field, for --help."""
+def _field_docs(cls=None) -> dict:
+    """The docstring under each field of ``cls`` (TrainArgs), for --help."""
     import ast
     import inspect
 
-    tree = ast.parse(inspect.getsource(TrainArgs))
+    tree = ast.parse(inspect.getsource(cls or TrainArgs))
     body = tree.body[0].body
     docs = {}
     for a, b in zip(body, body[1:], strict=False):
