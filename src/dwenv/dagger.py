@@ -9,9 +9,9 @@ with the teacher's action, and refits the network on everything gathered so far.
 
 The teacher is any :class:`dwenv.policy.Policy` (a residual model, a scripted planner);
 the student is an SB3 ``ActorCriticPolicy`` whose mean action is fitted by least squares,
-so the result is a plain SB3 PPO model: ``SB3Policy`` flies it, and ``train/ppo.py
---init-from`` can fine-tune it. This module holds the two steps (:func:`collect`,
-:func:`fit_actor`); :mod:`dwenv.distillation` runs them as a resumable job.
+so the result is a plain SB3 PPO model that ``SB3Policy`` flies. This module holds the
+two steps (:func:`collect`, :func:`fit_actor`); :mod:`dwenv.distillation` runs them as a
+resumable job.
 """
 
 from __future__ import annotations

@@ -9,10 +9,9 @@ row gathered so far (:func:`dwenv.dagger.fit_actor`), save, evaluate on held-out
 Outputs under ``--out``: ``data/iter_NNN.npz`` (each iteration's rows),
 ``checkpoints/iter_NNN.zip``, ``progress.json`` (the last finished iteration),
 ``eval.csv`` and ``learning_curve.png``, ``final.zip``, ``args.json`` (the student's
-:class:`dwenv.training.TrainArgs`, so ``SB3Policy``, ``dwenv eval --policy ppo:...`` and
-``train/ppo.py --init-from`` read it as any trained model) and ``distill.json`` (these
-arguments). A resumed job refits from the same rows with the same seeds, so it ends
-where an unbroken one does.
+:class:`dwenv.training.TrainArgs`, so ``SB3Policy`` and ``dwenv eval --policy ppo:...``
+read it as any trained model) and ``distill.json`` (these arguments). A resumed job
+refits from the same rows with the same seeds, so it ends where an unbroken one does.
 """
 
 from __future__ import annotations
@@ -44,9 +43,10 @@ class DistillArgs:
     student: dict = field(default_factory=lambda: {"action_repeat": 1, "n_neighbors": 10,
                                                    "log_std_init": -2.0})
     """the student's TrainArgs overrides: its env (scenario, shape, env, ...), what it
-    observes (n_neighbors, neighbor_metric), its exploration noise for a later PPO
-    fine-tune (log_std_init) and its control rate (action_repeat, which must be the
-    teacher's: the labels are the teacher's actions at every control step)"""
+    observes (n_neighbors, neighbor_metric), the log-std its saved Gaussian policy
+    keeps (log_std_init; the mean is what is fitted and flown) and its control rate
+    (action_repeat, which must be the teacher's: the labels are the teacher's actions at
+    every control step)"""
     net_arch: list = field(default_factory=lambda: [512, 512, 256])
     """the student's hidden layers (policy and value networks)"""
     activation: str = "relu"
