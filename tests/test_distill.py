@@ -154,3 +154,16 @@ def test_bad_arguments_are_named(tmp_path, capsys):
     with pytest.raises(SystemExit):
         parse_args(["--config", str(config)])
     assert "distill arguments: unknown setting(s) ['nope']" in capsys.readouterr().err
+
+
+def test_a_mix_flies_each_config_in_turn_and_the_student_observes_as_trained(tmp_path):
+    mix = [{"scenario": "random", "scenario_params": {"n": 3, "size": [2.0, 2.0, 1.0]}},
+           {"scenario": "random", "scenario_params": {"n": 5, "size": [2.0, 2.0, 1.0]},
+            "n_neighbors": 1}]
+    configs = DistillArgs(mix=mix, student={"action_repeat": 1, "n_neighbors": 3,
+                                            **SWAP}).configs()
+    assert [c.n_uavs for c in configs] == [3, 5]
+    assert all(not c.terminate_on_collision for c in configs)
+    assert main(_job(tmp_path / "mix", 1) + ["--mix", json.dumps(mix)]) == 0
+    rows = np.load(tmp_path / "mix" / "data" / "iter_000.npz")["obs"]
+    assert rows.shape[1] == 12 + 3 * 8  # the student's 3 neighbours, whatever the mix says

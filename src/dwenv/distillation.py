@@ -261,8 +261,11 @@ def main(argv=None, prog: str | None = None) -> int:
             if not len(ks):
                 continue
             seed = 600_000 + args.seed * 100_000 + it * 1000 + int(ks[0])
+            # the student observes as it is flown: its own observation settings, every config
+            sees = cfg.replace(n_neighbors=config.n_neighbors,
+                               neighbor_metric=config.neighbor_metric)
             x, y, won = collect(teacher, student if beta < 1 else None, cfg, len(ks), seed,
-                                beta, every=args.every, obs_config=config)
+                                beta, every=args.every, obs_config=sees)
             got.append((x, y))
             outcomes += won
         x = np.concatenate([g[0] for g in got])
