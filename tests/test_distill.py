@@ -110,7 +110,8 @@ def _job(out, iterations, **extra):
 
 def test_a_resumed_job_ends_where_an_unbroken_one_does(tmp_path):
     torch.set_num_threads(1)
-    assert main(_job(tmp_path / "whole", 3)) == 0
+    assert main(_job(tmp_path / "whole", 1)) == 0
+    assert main(_job(tmp_path / "whole", 3)) == 0  # a new job in the same folder starts over
     # the same job stopped after two iterations (a kill between them), then resumed
     assert main(_job(tmp_path / "broken", 2)) == 0
     (tmp_path / "broken" / "final.zip").unlink()

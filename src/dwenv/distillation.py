@@ -238,7 +238,9 @@ def main(argv=None, prog: str | None = None) -> int:
     if done >= 0:
         model = PPO.load(out / "checkpoints" / f"iter_{done:03d}.zip", device="cpu")
         print(f"resuming after iteration {done}")
-    else:
+    else:  # a new job: whatever an earlier one left here is no resume point
+        progress_file.unlink(missing_ok=True)
+        (out / "eval.csv").unlink(missing_ok=True)
         write_json(out / "distill.json", dataclasses.asdict(args))
         write_json(out / "args.json", dataclasses.asdict(train))
         write_json(out / "config.json", provenance(config))
