@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from dwenv.core import engine
-from dwenv.core.observation import observe
+from dwenv.core.observation import obs_dim, observe
 from dwenv.evaluation import no_reward
 
 
@@ -78,8 +78,7 @@ def collect(teacher, student, config, episodes: int, seed: int, beta: float,
                 ys.append(label[live].reshape(-1, 3).astype(np.float32))
             state, _, _ = engine.step(config, state, flown, reward_fn=no_reward)
         outcomes += [bool(s) for s, t in zip(state.success, by_teacher, strict=True) if not t]
-    dim = observe(obs_config, engine.reset(config, [np.random.default_rng(seed)])).shape[-1]
-    obs = np.concatenate(xs) if xs else np.zeros((0, dim), np.float32)
+    obs = np.concatenate(xs) if xs else np.zeros((0, obs_dim(obs_config)), np.float32)
     act = np.concatenate(ys) if ys else np.zeros((0, 3), np.float32)
     return obs, act, outcomes
 
