@@ -6,8 +6,9 @@ growing with N), downwash on, random commands. Every case runs under the measure
 default (``"jet"``) and the pre-calibration ``"bounded"`` model, in the same run. From
 64 UAVs on the downwash kernel searches a column grid (``search="auto"``); those rows
 are also timed with the all-pairs search beside them (the same forces, bit for bit).
-The last rows time a whole env step at N = 1000 (the ``swarm`` scenario: physics,
-collisions, statistics, reward and the observation) against its physics step alone.
+The last rows time a whole env step at N = 1000 (the ``swarm`` scenario flown to its
+goals: physics, collisions, statistics, reward and the observation) against its physics
+step alone, on the same states.
 """
 
 from __future__ import annotations
@@ -69,34 +70,62 @@ def _time_step(b, n, model, seconds, quad, all_pairs: bool):
     return per_step, per_dw
 
 
-def env_rows(seconds: float) -> None:
+def goal_action(cfg, state) -> np.ndarray:
+    """A go-to-goal flight for the env rows: each UAV tracks a velocity towards its goal,
+    at most ``v_max`` (1.5 m/s), with gain 2 /s; normalised acceleration actions."""
+    to_goal = state.goal - state.uav.pos
+    norm = np.linalg.norm(to_goal, axis=-1, keepdims=True)
+    v_set = to_goal * np.minimum(1.0, cfg.v_max / np.maximum(norm, 1e-9))
+    return np.clip(2.0 * (v_set - state.uav.vel) / cfg.a_max, -1.0, 1.0)
+
+
+def env_rows(steps: int) -> None:
+    """A whole env step at N = 1000 against its physics step, on the same states: the
+    ``swarm`` scenario flown to its goals for ``steps`` control steps (the first second
+    left out: numba compilation and warm caches), collisions not ending it."""
     import dwenv
     from dwenv.core import engine
     from dwenv.core.observation import observe
 
-    cfg = dwenv.EnvConfig(scenario="swarm", max_time=1e6)
+    cfg = dwenv.EnvConfig(scenario="swarm", max_time=1e6, terminate_on_collision=False)
     state = engine.reset(cfg, [np.random.default_rng(0)])
-    act = np.random.default_rng(1).uniform(-1, 1, (1, cfg.n_uavs, 3))
-    holder = {"s": state}
-
-    def env_step():
-        holder["s"], _, _ = engine.step(cfg, holder["s"], act)
-        observe(cfg, holder["s"])
-
-    per_env = time_it(env_step, seconds)
-    s = holder["s"]
-    cmd = engine.command_from_action(cfg, s.uav, act)
-    per_phys = time_it(lambda: step(s.uav, cmd, cfg.dt, cfg.quad, cfg.active_downwash,
-                                    substeps=cfg.substeps), seconds)
+    env_t, phys_t = [], []
+    for i in range(steps + 100):
+        act = goal_action(cfg, state)
+        cmd = engine.command_from_action(cfg, state.uav, act)
+        u = state.uav  # a fresh copy: its rotations computed inside the step, as they are
+        fresh = UAVState(pos=u.pos, vel=u.vel, att=u.att, att_rate=u.att_rate)  # alone
+        t0 = time.perf_counter()
+        step(fresh, cmd, cfg.dt, cfg.quad, cfg.active_downwash, substeps=cfg.substeps)
+        t1 = time.perf_counter()
+        state, _, _ = engine.step(cfg, state, act)
+        observe(cfg, state)
+        t2 = time.perf_counter()
+        if i >= 100:
+            phys_t.append(t1 - t0)
+            env_t.append(t2 - t1)
+    per_env, per_phys = float(np.mean(env_t)), float(np.mean(phys_t))
+    memo = state.neighbor_memo
+    moved = np.linalg.norm(state.uav.pos - state.start, axis=-1).mean()
     print(f"env step + observation, swarm N = {cfg.n_uavs} (spacing "
-          f"{cfg.scenario_obj.spacing} m, jet): {per_env * 1e3:.3f} ms "
+          f"{cfg.scenario_obj.spacing} m, jet; {steps} steps flown to the goals, mean "
+          f"{moved:.2f} m from the starts): {per_env * 1e3:.3f} ms "
           f"({cfg.n_uavs / per_env:,.0f} agent-steps/s); its physics step "
-          f"{per_phys * 1e3:.3f} ms; ratio {per_env / per_phys:.1f}")
+          f"{per_phys * 1e3:.3f} ms; ratio {per_env / per_phys:.2f} (target <= 2); "
+          f"{memo.builds} list builds in {memo.queries} queries (observation and "
+          "proximity, one each a step)")
     # the same step through the PettingZoo ParallelEnv: its per-agent dicts on top
-    env = dwenv.parallel_env(config=cfg, terminate_on_collision=False)
+    env = dwenv.parallel_env(config=cfg)
     env.reset(seed=0)
-    acts = dict(zip(env.possible_agents, act[0], strict=True))
-    per_pz = time_it(lambda: env.step(acts), seconds)
+    pz_t = []
+    for i in range(steps // 4 + 20):
+        s = env.unwrapped._state
+        acts = dict(zip(env.possible_agents, goal_action(cfg, s)[0], strict=True))
+        t0 = time.perf_counter()
+        env.step(acts)
+        if i >= 20:
+            pz_t.append(time.perf_counter() - t0)
+    per_pz = float(np.mean(pz_t))
     print(f"ParallelEnv.step (observation, reward and info dicts), swarm N = {cfg.n_uavs}: "
           f"{per_pz * 1e3:.3f} ms ({cfg.n_uavs / per_pz:,.0f} agent-steps/s)")
 
@@ -104,6 +133,8 @@ def env_rows(seconds: float) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="time per case")
+    parser.add_argument("--env-steps", type=int, default=400,
+                        help="control steps timed in the env rows (default: %(default)s)")
     parser.add_argument("--models", nargs="+", default=["jet", "bounded"],
                         help="force models to time (default: %(default)s)")
     args = parser.parse_args()
@@ -119,7 +150,7 @@ def main() -> None:
                                           all_pairs=search == "all-pairs")
             print(f"{model:>8} {b:>5} {n:>5} {search:>9} {per_step * 1e3:>10.3f} "
                   f"{b * n / per_step:>15,.0f} {per_dw * 1e3:>12.3f}")
-    env_rows(args.seconds)
+    env_rows(args.env_steps)
     print(f"target at (1024, 20): {TARGET:,} agent-steps/s; at (1, 1000): 2,000,000; "
           f"VMAS (CPU, 1024 x 20, issue #2): {VMAS_1024x20} agent-steps/s")
 

@@ -7,11 +7,13 @@ them again changes nothing until they are reset.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from dwenv.config import EnvConfig
+from dwenv.core.neighbor_list import NeighborMemo
 from dwenv.core.neighbors import GRID_FROM, proximity
 from dwenv.core.reward import default_reward
 from dwenv.core.state import EnvState, EpisodeStats
@@ -61,7 +63,8 @@ def initial_state(config: EnvConfig, samples: list[ScenarioSample]) -> EnvState:
         jet_params=config.downwash_params,
         dist=dist, arrived=at_goal, arrival_time=np.where(at_goal, 0.0, np.nan),
         collided=np.zeros((b, n), dtype=bool), done=np.zeros(b, dtype=bool),
-        success=np.zeros(b, dtype=bool), transition_time=np.full(b, np.nan), stats=stats)
+        success=np.zeros(b, dtype=bool), transition_time=np.full(b, np.nan), stats=stats,
+        neighbor_memo=NeighborMemo() if n >= GRID_FROM else None)
 
 
 def reset(config: EnvConfig, rngs: list[np.random.Generator]) -> EnvState:
@@ -118,16 +121,21 @@ def _collisions(config: EnvConfig, pos: np.ndarray) -> np.ndarray:
     return _proximity(config, pos, closest_range=np.zeros(pos.shape[0]))[0]
 
 
-def _proximity(config: EnvConfig, pos: np.ndarray, closest_range=None, live=None):
+def _proximity(config: EnvConfig, pos: np.ndarray, closest_range=None, live=None, memo=None):
     """``(contacts, closest, depth)``: the :func:`_collisions`, the smallest centre
     distance of each episode where it is below ``closest_range`` (``(B,)``; ``None``:
     everywhere; ``inf`` where none is nearer), and each UAV's deepest penetration by
     another UAV into its interaction shape (``(B, N)``, 0..1). Only the ``live``
     episodes need be right. From ``GRID_FROM`` UAVs all three come from one scan of
-    one grid (:func:`~dwenv.core.neighbors.proximity`)."""
+    one grid (:func:`~dwenv.core.neighbors.proximity`), or, given a ``memo`` and a finite
+    ``closest_range``, from its pair lists kept across steps (the same arrays)."""
     r = config.downwash_params.r_uav
     b, n = pos.shape[:2]
     if n >= GRID_FROM:
+        if memo is not None and closest_range is not None and math.isfinite(
+                closest_range.max()):
+            return memo.proximity(pos, 2 * r, config.body_height, config.interaction,
+                                  closest_range, live)
         return proximity(pos, 2 * r, config.body_height, config.interaction, closest_range,
                          live)
     rel = pos[:, None] - pos[:, :, None]  # [b, i, j] = p_j - p_i
@@ -213,7 +221,8 @@ def control_step(config: EnvConfig, state: EnvState, action: np.ndarray,
                    dw_exposure, dw_peak, dw_drop, dw_ref_z, config.dt, dist, arrived_now,
                    arrived, arrival_time)
     uav = UAVState(pos=pos, vel=vel, att=att, att_rate=rate)
-    pairs, closest, depth = _proximity(config, pos, s.min_separation, live)
+    pairs, closest, depth = _proximity(config, pos, s.min_separation, live,
+                                       state.neighbor_memo)
     pairs = np.ascontiguousarray(pairs[live[pairs[:, 0]]])
     b_n = (state.batch_size,)
     ground_now, collided_now, collided, ground = (np.empty(shape2, dtype=bool)

@@ -80,6 +80,27 @@ def _window(cell, i, nx, ny, nz):
             min(cz + 2, nz))
 
 
+@numba.njit(cache=True, inline="always")
+def offer(d2, j, dist, row, m, k):
+    """Offer UAV j, at squared distance ``d2``, to a list of the ``m`` nearest so far
+    (``row[:m]``, their squared distances ``dist[:m]``), at most ``k``, kept ascending by
+    ``(distance, index)``: the caller has checked that ``d2`` is not beyond the list's
+    last entry once it is full. Returns the list's new length."""
+    if m == k and d2 == dist[k - 1] and j > row[k - 1]:
+        return m
+    slot = m if m < k else k - 1
+    if m < k:
+        m += 1
+    # insertion: shift back while strictly nearer (or equal, lower index)
+    while slot > 0 and (d2 < dist[slot - 1] or (d2 == dist[slot - 1] and j < row[slot - 1])):
+        dist[slot] = dist[slot - 1]
+        row[slot] = row[slot - 1]
+        slot -= 1
+    dist[slot] = d2
+    row[slot] = j
+    return m
+
+
 _COLUMN_ORDER = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1],
                           [-1, -1]], dtype=np.int64)  # own column first, corners last
 
@@ -132,19 +153,9 @@ def knn_grid(pos, k, rng, idx, count):
                 if d2 > lim or d2 >= rng2:
                     continue
                 j = order[s]
-                if j == i or (m == k and d2 == dist[k - 1] and j > idx[i, k - 1]):
+                if j == i:
                     continue
-                slot = m if m < k else k - 1
-                if m < k:
-                    m += 1
-                # insertion: shift back while strictly nearer (or equal, lower index)
-                while slot > 0 and (d2 < dist[slot - 1] or (
-                        d2 == dist[slot - 1] and j < idx[i, slot - 1])):
-                    dist[slot] = dist[slot - 1]
-                    idx[i, slot] = idx[i, slot - 1]
-                    slot -= 1
-                dist[slot] = d2
-                idx[i, slot] = j
+                m = offer(d2, j, dist, idx[i], m, k)
                 if m == k:
                     lim = dist[k - 1]
         count[i] = m

@@ -6,7 +6,8 @@ import numba
 import numpy as np
 
 from dwenv.config import EnvConfig
-from dwenv.core.neighbors import GRID_FROM, _observed_kernel
+from dwenv.core.neighbors import GRID_FROM
+from dwenv.core.neighbors import observed_neighbors as _grid_neighbors
 from dwenv.core.state import EnvState
 from dwenv.physics.downwash import in_jet_of
 
@@ -30,7 +31,7 @@ def state_dim(config: EnvConfig) -> int:
 
 
 def nearest_neighbors(pos: np.ndarray, k: int, sensing_range: float,
-                      vertical_scale: float = 1.0):
+                      vertical_scale: float = 1.0, memo=None):
     """Indices of the ``k`` nearest other UAVs of each UAV and whether each is valid.
 
     Args:
@@ -39,6 +40,8 @@ def nearest_neighbors(pos: np.ndarray, k: int, sensing_range: float,
         sensing_range: Others farther than this (3D distance) are not valid, m.
         vertical_scale: Vertical offsets count this much in the ranking distance (1: 3D
             distance; below 1: a UAV above or below is "nearer" than one as far beside).
+        memo: A :class:`~dwenv.core.neighbor_list.NeighborMemo` whose lists, kept across
+            steps, the grid search (from ``GRID_FROM`` UAVs) may use: the same answer.
 
     Returns:
         ``(idx, valid)``: ``(B, N, k)`` int indices (0 where padded) and ``(B, N, k)``
@@ -46,7 +49,7 @@ def nearest_neighbors(pos: np.ndarray, k: int, sensing_range: float,
     """
     b, n, _ = pos.shape
     if n >= GRID_FROM and k > 0:
-        return _nearest_neighbors_grid(pos, k, sensing_range, vertical_scale)
+        return _nearest_neighbors_grid(pos, k, sensing_range, vertical_scale, memo)
     rel = pos[:, None, :, :] - pos[:, :, None, :]  # [b, i, j] = p_j - p_i
     d2 = np.einsum("bijk,bijk->bij", rel, rel)
     d2[:, np.arange(n), np.arange(n)] = np.inf
@@ -69,13 +72,15 @@ def nearest_neighbors(pos: np.ndarray, k: int, sensing_range: float,
     return idx, valid
 
 
-def _nearest_neighbors_grid(pos, k, sensing_range, vertical_scale):
+def _nearest_neighbors_grid(pos, k, sensing_range, vertical_scale, memo=None):
     """:func:`nearest_neighbors` through the grid, for large N: the same neighbours in the
     same order as the all-pairs search (equal distances aside); slots past them, and
-    UAVs outside the sensing range, are invalid (index 0), which the observation zeroes."""
-    from dwenv.core.neighbors import observed_neighbors
-
-    idx, valid = observed_neighbors(pos, k, sensing_range, vertical_scale)
+    UAVs outside the sensing range, are invalid (index 0), which the observation zeroes.
+    With a ``memo``, through its lists (the same arrays)."""
+    if memo is not None:
+        idx, valid = memo.observed(pos, k, sensing_range, vertical_scale)
+    else:
+        idx, valid = _grid_neighbors(pos, k, sensing_range, vertical_scale)
     return idx.astype(np.intp, copy=False), valid
 
 
@@ -126,7 +131,7 @@ def observed_neighbors(config: EnvConfig, state: EnvState):
     if config.n_neighbors == 0:
         return np.zeros((b, n, 0), dtype=np.intp), np.zeros((b, n, 0), dtype=bool)
     return nearest_neighbors(pos, config.n_neighbors, config.sensing_range,
-                             neighbor_vertical_scale(config))
+                             neighbor_vertical_scale(config), state.neighbor_memo)
 
 
 def observe(config: EnvConfig, state: EnvState, neighbors=None) -> np.ndarray:
@@ -134,34 +139,12 @@ def observe(config: EnvConfig, state: EnvState, neighbors=None) -> np.ndarray:
 
     ``neighbors``: the :func:`observed_neighbors` of this state, where already known."""
     pos = state.uav.pos
-    b, n, _ = pos.shape
-    k = config.n_neighbors
-    out = np.empty((b, n, obs_dim(config)), dtype=np.float32)
+    out = np.empty(pos.shape[:2] + (obs_dim(config),), dtype=np.float32)
     jet = state.jet_params
-    arrays = (np.ascontiguousarray(pos), state.uav.vel, state.goal, state.uav.att,
-              state.dw_lin)
-    if neighbors is None and n >= GRID_FROM and k > 0:
-        # the grid's neighbours and the observation in one compiled call
-        z_scale = neighbor_vertical_scale(config)
-        sensing = config.sensing_range
-        _observe_grid(*arrays, state.uav.rot, jet.hit_radius**2, jet.tilt, k,
-                      float(sensing * max(1.0, z_scale)), float(z_scale), float(sensing) ** 2,
-                      out)
-        return out
     idx, valid = observed_neighbors(config, state) if neighbors is None else neighbors
-    _observe_kernel(*arrays, idx, valid, state.uav.rot, jet.hit_radius**2, jet.tilt, out)
+    _observe_kernel(np.ascontiguousarray(pos), state.uav.vel, state.goal, state.uav.att,
+                    state.dw_lin, idx, valid, state.uav.rot, jet.hit_radius**2, jet.tilt, out)
     return out
-
-
-@numba.njit(cache=True)
-def _observe_grid(pos, vel, goal, att, dw_lin, rot, hit_r2, tilt, k, rng, z_scale, sensing2,
-                  out):
-    """:func:`~dwenv.core.neighbors.observed_neighbors` (its kernel) then
-    :func:`_observe_kernel`, without returning to Python between them."""
-    idx = np.zeros(pos.shape[:2] + (k,), dtype=np.int64)
-    valid = np.zeros(pos.shape[:2] + (k,), dtype=np.bool_)
-    _observed_kernel(pos, k, rng, z_scale, sensing2, idx, valid)
-    _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, rot, hit_r2, tilt, out)
 
 
 def global_state(state: EnvState) -> np.ndarray:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -45,6 +45,9 @@ class EnvState:
     success: np.ndarray  # (B,) bool, the episode ended in success
     transition_time: np.ndarray  # (B,) time of success, s (NaN: none)
     stats: EpisodeStats
+    # candidate neighbour lists kept across steps (core.neighbor_list.NeighborMemo): they
+    # save work from GRID_FROM UAVs on and never change an answer; None: search afresh
+    neighbor_memo: object = field(default=None, compare=False, repr=False)
 
     @functools.cached_property
     def in_jet(self) -> np.ndarray:
