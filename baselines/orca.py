@@ -15,7 +15,7 @@ import numpy as np
 
 from dwenv.baselines.orca_lp import solve
 from dwenv.baselines.orca_planes import cylinder_plane, sphere_plane
-from dwenv.core.neighbors import knn_grid
+from dwenv.core.neighbors import GRID_FROM, knn_grid
 from dwenv.policy import PLANNER_RULES
 from dwenv.validation import (
     check_choice,
@@ -75,7 +75,8 @@ class OrcaParams:
 
 @numba.njit(cache=True)
 def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_max,
-                 neighbor_dist, max_neighbors, jet_r, jet_h, out, feasible):
+                 neighbor_dist, max_neighbors, jet_r, jet_h, given, given_idx, given_count,
+                 out, feasible):
     n_batch, n_uav = pos.shape[0], pos.shape[1]
     k = max_neighbors
     column = jet_r > 0.0
@@ -86,7 +87,11 @@ def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_ma
     res = np.empty(3)
     opt = np.empty(3)
     for b in range(n_batch):
-        knn_grid(pos[b], k, neighbor_dist, idx, count)
+        if given:  # the neighbours knn_grid gives, found by the caller
+            idx = given_idx[b]
+            count = given_count[b]
+        else:
+            knn_grid(pos[b], k, neighbor_dist, idx, count)
         for i in range(n_uav):
             ax, ay, az = vel[b, i, 0], vel[b, i, 1], vel[b, i, 2]
             m = count[i]
@@ -111,7 +116,8 @@ def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_ma
 
 
 def orca_velocities(pos, vel, pref, shape, v_max: float, tau: float, dt: float,
-                    neighbor_dist: float = 2.0, max_neighbors: int = 10, column=None):
+                    neighbor_dist: float = 2.0, max_neighbors: int = 10, column=None,
+                    memo=None):
     """Eq. 26 for every UAV: ``(new_velocity (B, N, 3), feasible (B, N) bool)``.
 
     Args:
@@ -126,17 +132,26 @@ def orca_velocities(pos, vel, pref, shape, v_max: float, tau: float, dt: float,
             uses the time step).
         column: A second cylinder :class:`~dwenv.shapes.Shape` to keep neighbours out
             of as well (the jet column), or ``None``.
+        memo: A :class:`~dwenv.core.neighbor_list.NeighborMemo` (the state's) whose
+            lists, kept across steps, find the neighbours from ``GRID_FROM`` UAVs on:
+            the same neighbours, at less cost.
     """
     pos = np.ascontiguousarray(pos, dtype=np.float64)
     b, n, _ = pos.shape
     out = np.empty((b, n, 3))
     feasible = np.empty((b, n), dtype=np.bool_)
+    given = memo is not None and n >= GRID_FROM and max_neighbors > 0
+    if given:
+        idx, count = memo.nearest(pos, int(max_neighbors), float(neighbor_dist))
+    else:
+        idx, count = np.zeros((1, 1, 1), dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
     _orca_kernel(pos, np.ascontiguousarray(vel, dtype=np.float64),
                  np.ascontiguousarray(pref, dtype=np.float64), float(shape.r_alpha),
                  float(shape.half_height), shape.kind == "cylinder", 1.0 / tau, 1.0 / dt,
                  float(v_max), float(neighbor_dist), int(max_neighbors),
                  0.0 if column is None else float(column.r_alpha),
-                 0.0 if column is None else float(column.half_height), out, feasible)
+                 0.0 if column is None else float(column.half_height), given, idx, count,
+                 out, feasible)
     return out, feasible
 
 
@@ -196,7 +211,7 @@ class OrcaPolicy:
         column = config.jet_column if p.jet_column else None
         new, feasible = orca_velocities(pos, basis, pref, config.interaction, config.v_max,
                                         tau, overlap_dt, p.neighbor_dist, p.max_neighbors,
-                                        column)
+                                        column, state.neighbor_memo)
         self._planned = new
         self.last_feasible = feasible
         acc = config.velocity_gain * (new - vel)

@@ -12,7 +12,7 @@ import pytest
 import dwenv
 from dwenv.core import engine, observation
 from dwenv.core.neighbor_list import NeighborMemo
-from dwenv.core.neighbors import observed_neighbors, proximity
+from dwenv.core.neighbors import nearest_within, observed_neighbors, proximity
 from dwenv.shapes import Shape
 
 
@@ -49,6 +49,45 @@ def test_listed_neighbours_equal_the_fresh_search_bit_for_bit(k, sensing, z_scal
     # the lists were reused: far fewer builds than queries (two episodes a step)
     assert memo.queries == 240
     assert memo.builds < memo.queries / 3
+
+
+def test_listed_nearest_equals_knn_grid_bit_for_bit():
+    memo = NeighborMemo()
+    for pos in _walk(80):
+        idx, count = memo.nearest(pos, 10, 2.0)
+        for b in range(pos.shape[0]):
+            ref_idx, ref_count = nearest_within(pos[b], 10, 2.0)
+            np.testing.assert_array_equal(count[b], ref_count)
+            filled = np.arange(10) < ref_count[:, None]
+            np.testing.assert_array_equal(idx[b][filled], ref_idx[filled])
+            assert (idx[b][~filled] == 0).all()
+    assert 0 < count.min() and count.max() == 10
+    assert memo.builds < memo.queries / 3
+
+
+def test_orca_flies_the_same_with_the_memo_as_without():
+    from dwenv.baselines.orca import OrcaParams, OrcaPolicy
+
+    cfg = dwenv.EnvConfig(scenario="swarm", scenario_params={"n": 150, "spacing": 0.6},
+                          shape="cylinder", terminate_on_collision=False, max_time=1.0)
+
+    def fly(keep_memo):
+        state = engine.reset(cfg, [np.random.default_rng(5), np.random.default_rng(6)])
+        if not keep_memo:
+            state = dataclasses.replace(state, neighbor_memo=None)
+        policy = OrcaPolicy(OrcaParams(jet_column=True))
+        policy.reset(cfg, state)
+        acts = []
+        for _ in range(40):
+            act = policy.act(cfg, state)
+            state, _, _ = engine.step(cfg, state, act)
+            acts.append(act)
+        return np.stack(acts), state
+
+    with_memo, state = fly(True)
+    without, _ = fly(False)
+    np.testing.assert_array_equal(with_memo, without)
+    assert ("nearest", 2, 150, 10, 2.0, 1.0) in state.neighbor_memo._entries  # ORCA's
 
 
 def test_equal_distances_rank_as_the_fresh_search_does():

@@ -181,19 +181,16 @@ def _still_exact(sp, ref, reach, last):
 
 
 @numba.njit(cache=True)
-def _observed_listed(pos, k, rng, z_scale, sensing2, skin, ref, start, cand, reach, idx,
-                     valid):
-    """Per episode b of ``pos (B, N, 3)``: its neighbours from its lists (``ref[b]``,
-    ``start[b]``, ``cand[b]``, ``reach[b]``), built again first where none exists and
-    after a query the lists could not vouch for (:func:`_still_exact`), then their
-    validity, as :func:`~dwenv.core.neighbors._observed_kernel`. Returns ``(rebuilt,
-    need)``: how many episodes were rebuilt, and the candidate room an incomplete build
-    asked for (0: none was; the caller grows ``cand`` and calls again)."""
+def _listed_kernel(pos, k, rng, z_scale, skin, ref, start, cand, reach, idx, count):
+    """Per episode b of ``pos (B, N, 3)``: the k nearest within ``rng`` (vertical offsets
+    times ``z_scale``) into ``idx (B, N, k)`` and ``count (B, N)``, as
+    :func:`~dwenv.core.neighbors.knn_grid`, from its lists (``ref[b]``, ``start[b]``,
+    ``cand[b]``, ``reach[b]``), built again first where none exists and after a query
+    the lists could not vouch for (:func:`_still_exact`). Returns ``(rebuilt, need)``:
+    how many episodes were rebuilt, and the candidate room an incomplete build asked
+    for (0: none was; the caller grows ``cand`` and calls again)."""
     n_batch, n = pos.shape[0], pos.shape[1]
-    count = np.zeros(n, dtype=np.int64)
     last = np.empty(n)
-    # unscaled, the range is the sensing range: what the query found is within it
-    recheck = z_scale != 1.0 or rng * rng != sensing2
     rebuilt = 0
     need = 0
     for b in range(n_batch):
@@ -204,7 +201,7 @@ def _observed_listed(pos, k, rng, z_scale, sensing2, skin, ref, start, cand, rea
                 sp[i, 2] = sp[i, 2] * z_scale
         exact = False
         if ref[b, 0, 0] == ref[b, 0, 0]:  # built before
-            _query(sp, k, rng, start[b], cand[b], idx[b], count, last)
+            _query(sp, k, rng, start[b], cand[b], idx[b], count[b], last)
             exact = _still_exact(sp, ref[b], reach[b], last)
         if not exact:
             total = _build(sp, k, rng, skin, start[b], cand[b], reach[b])
@@ -214,10 +211,21 @@ def _observed_listed(pos, k, rng, z_scale, sensing2, skin, ref, start, cand, rea
                 ref[b, :, :] = np.nan
                 continue
             ref[b, :, :] = sp
-            _query(sp, k, rng, start[b], cand[b], idx[b], count, last)
-        for i in range(n):
-            for q in range(k):
-                ok = q < count[i]
+            _query(sp, k, rng, start[b], cand[b], idx[b], count[b], last)
+    return rebuilt, need
+
+
+@numba.njit(cache=True)
+def _validity(pos, z_scale, rng, sensing2, count, idx, valid):
+    """The observation's valid slots: filled and, by the unscaled distance, within the
+    sensing range (``sensing2``, squared); invalid slots get index 0, as
+    :func:`~dwenv.core.neighbors._observed_kernel` does."""
+    # unscaled, the range is the sensing range: what the query found is within it
+    recheck = z_scale != 1.0 or rng * rng != sensing2
+    for b in range(pos.shape[0]):
+        for i in range(pos.shape[1]):
+            for q in range(idx.shape[2]):
+                ok = q < count[b, i]
                 if ok and recheck:
                     j = idx[b, i, q]
                     ex = pos[b, j, 0] - pos[b, i, 0]
@@ -227,7 +235,6 @@ def _observed_listed(pos, k, rng, z_scale, sensing2, skin, ref, start, cand, rea
                 valid[b, i, q] = ok
                 if not ok:
                     idx[b, i, q] = 0
-    return rebuilt, need
 
 
 @numba.njit(cache=True)
@@ -382,7 +389,7 @@ class NeighborMemo:
     One memo may serve any sequence of states, in any order (a branch, a reset, a
     subset of episodes): every answer is the fresh search's, and a memo only saves work
     while consecutive queries come from nearby positions. It keeps lists per query
-    kind and batch shape (and, for :meth:`observed`, per k, range and vertical scale),
+    kind and batch shape (and, for :meth:`nearest`, per k, range and vertical scale),
     the ``MAX_ENTRIES`` most recently used.
 
     Attributes:
@@ -412,25 +419,34 @@ class NeighborMemo:
         self._entries[key] = lists  # most recent last
         return lists
 
-    def observed(self, pos: np.ndarray, k: int, sensing_range: float, z_scale: float):
-        """``(idx (B, N, k), valid (B, N, k))``: as
-        :func:`dwenv.core.neighbors.observed_neighbors`, the same arrays bit for bit."""
+    def nearest(self, pos: np.ndarray, k: int, rng: float, z_scale: float = 1.0):
+        """``(idx (B, N, k), count (B, N))``: each UAV's k nearest others within ``rng``,
+        nearest first, vertical offsets multiplied by ``z_scale``, as
+        :func:`dwenv.core.neighbors.knn_grid` gives them (slots past ``count`` are 0)."""
         pos = np.ascontiguousarray(pos, dtype=np.float64)
         b, n = pos.shape[:2]
-        rng = float(sensing_range * max(1.0, z_scale))
-        lists = self._lists(("observed", b, n, int(k), rng, float(z_scale)), b, n)
+        lists = self._lists(("nearest", b, n, int(k), float(rng), float(z_scale)), b, n)
         idx = np.zeros((b, n, k), dtype=np.int64)
-        valid = np.zeros((b, n, k), dtype=np.bool_)
+        count = np.zeros((b, n), dtype=np.int64)
         while True:
-            rebuilt, need = _observed_listed(pos, int(k), rng, float(z_scale),
-                                             float(sensing_range) ** 2, self.skin * rng,
-                                             lists.ref, lists.start, lists.items,
-                                             lists.reach, idx, valid)
+            rebuilt, need = _listed_kernel(pos, int(k), float(rng), float(z_scale),
+                                           self.skin * float(rng), lists.ref, lists.start,
+                                           lists.items, lists.reach, idx, count)
             self.builds += rebuilt
             if not need:
                 break
             lists.grow(need)
         self.queries += b
+        return idx, count
+
+    def observed(self, pos: np.ndarray, k: int, sensing_range: float, z_scale: float):
+        """``(idx (B, N, k), valid (B, N, k))``: as
+        :func:`dwenv.core.neighbors.observed_neighbors`, the same arrays bit for bit."""
+        pos = np.ascontiguousarray(pos, dtype=np.float64)
+        rng = float(sensing_range * max(1.0, z_scale))
+        idx, count = self.nearest(pos, k, rng, z_scale)
+        valid = np.empty(idx.shape, dtype=np.bool_)
+        _validity(pos, float(z_scale), rng, float(sensing_range) ** 2, count, idx, valid)
         return idx, valid
 
     def proximity(self, pos: np.ndarray, contact_radius: float, body_height: float, shape,
