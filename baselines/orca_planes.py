@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 _K_BETA = 24  # samples of the normal's elevation in the cylinder search
 _GOLDEN = 0.6180339887498949
@@ -78,49 +79,91 @@ def _perpendicular(px, py, pz):
     return 1.0, 0.0, 0.0
 
 
-@numba.njit(cache=True)
-def _best_azimuth(wx, wy, px, py, cb, constrained):
+@numba.njit(cache=True, inline="always")
+def _best_azimuth(wl, rho, wx, wy, px, py, ux, uy, dirx, diry, proj, side, cb, constrained):
     """Max of ``e . w_h`` over horizontal unit vectors e with ``e . p_h <= cb``.
 
+    What does not depend on the elevation is computed once per pair by the caller
+    (:func:`_pair_parts`): ``wl = |w_h|``, ``rho = |p_h|``, ``(ux, uy) = p_h / rho``,
+    ``(dirx, diry) = w_h / wl``, ``proj`` the cosine between them, ``side`` the way
+    from p_h to w_h; each is the same expression, so the same value, as when it was
+    computed at every elevation.
+
     Returns (value, ex, ey, feasible)."""
-    wl = math.sqrt(wx * wx + wy * wy)
-    rho = math.sqrt(px * px + py * py)
     if not constrained or rho <= cb:
         if wl > 1e-15:
-            return wl, wx / wl, wy / wl, True
+            return wl, dirx, diry, True
         if rho > 1e-15:
             return 0.0, -px / rho, -py / rho, True
         return 0.0, 1.0, 0.0, True
     if -rho > cb:
         return 0.0, 0.0, 0.0, False
-    ux, uy = px / rho, py / rho
     cos0 = cb / rho  # feasible: angle from p_h of at least acos(cos0)
     if wl <= 1e-15:
         return 0.0, -ux, -uy, True
-    if (wx * ux + wy * uy) / wl <= cos0:
-        return wl, wx / wl, wy / wl, True
+    if proj <= cos0:
+        return wl, dirx, diry, True
     sin0 = math.sqrt(max(0.0, 1.0 - cos0 * cos0))
-    side = 1.0 if ux * wy - uy * wx >= 0.0 else -1.0  # rotate p_h toward w_h
     ex = ux * cos0 - side * uy * sin0
     ey = uy * cos0 + side * ux * sin0
     return ex * wx + ey * wy, ex, ey, True
 
 
-@numba.njit(cache=True)
-def _cyl_value(beta, wx, wy, wz, px, py, pz, radius, half_h, inv, constrained):
-    """Max over azimuth of ``L(n) = n.w - (R |n_h| + H |n_z|) inv`` at elevation beta,
-    subject to ``h_P(n) = n.p + R |n_h| + H |n_z| <= 0`` when constrained."""
-    c, s = math.cos(beta), math.sin(beta)
+@numba.njit(cache=True, inline="always")
+def _pair_parts(wx, wy, px, py):
+    """The parts of :func:`_best_azimuth` that do not depend on the elevation."""
+    wl = math.sqrt(wx * wx + wy * wy)
+    rho = math.sqrt(px * px + py * py)
+    ux = uy = dirx = diry = proj = 0.0
+    side = 1.0
+    if rho > 0.0:
+        ux, uy = px / rho, py / rho
+        side = 1.0 if ux * wy - uy * wx >= 0.0 else -1.0  # rotate p_h toward w_h
+    if wl > 1e-15:
+        dirx, diry = wx / wl, wy / wl
+        proj = (wx * ux + wy * uy) / wl
+    return wl, rho, ux, uy, dirx, diry, proj, side
+
+
+@numba.njit(cache=True, inline="always")
+def _cyl_value(c, s, parts, pair):
+    """Max over azimuth of ``L(n) = n.w - (R |n_h| + H |n_z|) inv`` at the elevation
+    whose cosine and sine are ``c`` and ``s``, subject to ``h_P(n) = n.p + R |n_h| +
+    H |n_z| <= 0`` when constrained; ``pair = (wx, wy, wz, px, py, pz, R, H, inv,
+    constrained)``, ``parts`` its :func:`_pair_parts`."""
+    wx, wy, wz, px, py, pz, radius, half_h, inv, constrained = pair
     if c <= 1e-12:  # a pole: n = (0, 0, sign)
         sg = 1.0 if s > 0 else -1.0
         if constrained and sg * pz + half_h > 0.0:
             return -math.inf, 0.0, 0.0, sg
         return sg * wz - half_h * inv, 0.0, 0.0, sg
     cb = -(s * pz + radius * c + half_h * abs(s)) / c
-    val, ex, ey, ok = _best_azimuth(wx, wy, px, py, cb, constrained)
+    wl, rho, ux, uy, dirx, diry, proj, side = parts
+    val, ex, ey, ok = _best_azimuth(wl, rho, wx, wy, px, py, ux, uy, dirx, diry, proj, side,
+                                    cb, constrained)
     if not ok:
         return -math.inf, 0.0, 0.0, 0.0
     return c * val + s * wz - (radius * c + half_h * abs(s)) * inv, c * ex, c * ey, s
+
+
+@numba.njit(cache=True)
+def _sample_angles():
+    """``cos`` and ``sin`` of the fixed elevations (the poles, 0, and the samples of each
+    half), computed once, by the same compiled ``cos`` and ``sin``."""
+    step = math.pi / _K_BETA
+    out = np.empty((3 + _K_BETA, 2))
+    fixed = (-0.5 * math.pi, 0.0, 0.5 * math.pi)
+    for q in range(3):
+        out[q, 0], out[q, 1] = math.cos(fixed[q]), math.sin(fixed[q])
+    for half in range(2):
+        for k in range(_K_BETA // 2):
+            beta = (-0.5 * math.pi if half == 0 else 0.0) + (k + 0.5) * step
+            out[3 + half * (_K_BETA // 2) + k, 0] = math.cos(beta)
+            out[3 + half * (_K_BETA // 2) + k, 1] = math.sin(beta)
+    return out
+
+
+_ANGLES = _sample_angles()
 
 
 @numba.njit(cache=True)
@@ -137,12 +180,14 @@ def cylinder_signed_distance(px, py, pz, vx, vy, vz, radius, half_h, inv, constr
     Returns (sd, nx, ny, nz).
     """
     wx, wy, wz = vx - px * inv, vy - py * inv, vz - pz * inv
+    parts = _pair_parts(wx, wy, px, py)
+    pair = (wx, wy, wz, px, py, pz, radius, half_h, inv, constrained)
+    angles = _ANGLES
     best = -math.inf
     bn = (0.0, 0.0, 1.0)
     # poles and the horizontal normals (the flanks and the side) are candidates as such
-    for beta in (-0.5 * math.pi, 0.0, 0.5 * math.pi):
-        val, nx, ny, nz = _cyl_value(beta, wx, wy, wz, px, py, pz, radius, half_h, inv,
-                                     constrained)
+    for q in range(3):
+        val, nx, ny, nz = _cyl_value(angles[q, 0], angles[q, 1], parts, pair)
         if val > best:
             best, bn = val, (nx, ny, nz)
     step = math.pi / _K_BETA
@@ -151,8 +196,8 @@ def cylinder_signed_distance(px, py, pz, vx, vy, vz, radius, half_h, inv, constr
         hb, hv = 0.0, -math.inf
         for k in range(_K_BETA // 2):
             beta = (-0.5 * math.pi if half == 0 else 0.0) + (k + 0.5) * step
-            val, nx, ny, nz = _cyl_value(beta, wx, wy, wz, px, py, pz, radius, half_h, inv,
-                                         constrained)
+            row = 3 + half * (_K_BETA // 2) + k
+            val, nx, ny, nz = _cyl_value(angles[row, 0], angles[row, 1], parts, pair)
             if val > hv:
                 hv, hb = val, beta
         if hv == -math.inf:
@@ -161,20 +206,19 @@ def cylinder_signed_distance(px, py, pz, vx, vy, vz, radius, half_h, inv, constr
         hi = min(hb + step, 0.5 * math.pi)
         a = hi - _GOLDEN * (hi - lo)
         b = lo + _GOLDEN * (hi - lo)
-        fa = _cyl_value(a, wx, wy, wz, px, py, pz, radius, half_h, inv, constrained)[0]
-        fb = _cyl_value(b, wx, wy, wz, px, py, pz, radius, half_h, inv, constrained)[0]
+        fa = _cyl_value(math.cos(a), math.sin(a), parts, pair)[0]
+        fb = _cyl_value(math.cos(b), math.sin(b), parts, pair)[0]
         for _ in range(_REFINE):
             if fa >= fb:
                 hi, b, fb = b, a, fa
                 a = hi - _GOLDEN * (hi - lo)
-                fa = _cyl_value(a, wx, wy, wz, px, py, pz, radius, half_h, inv, constrained)[0]
+                fa = _cyl_value(math.cos(a), math.sin(a), parts, pair)[0]
             else:
                 lo, a, fa = a, b, fb
                 b = lo + _GOLDEN * (hi - lo)
-                fb = _cyl_value(b, wx, wy, wz, px, py, pz, radius, half_h, inv, constrained)[0]
+                fb = _cyl_value(math.cos(b), math.sin(b), parts, pair)[0]
         for beta in (a, b, hb):
-            val, nx, ny, nz = _cyl_value(beta, wx, wy, wz, px, py, pz, radius, half_h, inv,
-                                         constrained)
+            val, nx, ny, nz = _cyl_value(math.cos(beta), math.sin(beta), parts, pair)
             if val > best:
                 best, bn = val, (nx, ny, nz)
     return best, bn[0], bn[1], bn[2]
