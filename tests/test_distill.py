@@ -168,3 +168,34 @@ def test_a_mix_flies_each_config_in_turn_and_the_student_observes_as_trained(tmp
     assert main(_job(tmp_path / "mix", 1) + ["--mix", json.dumps(mix)]) == 0
     rows = np.load(tmp_path / "mix" / "data" / "iter_000.npz")["obs"]
     assert rows.shape[1] == 12 + 3 * 8  # the student's 3 neighbours, whatever the mix says
+
+
+def test_ppo_starts_from_a_distilled_student(tmp_path):
+    """train/ppo.py --init-from builds the student's own network (relu layers, its
+    input scaling) and starts from its weights exactly; a mismatched observation is
+    named."""
+    from stable_baselines3 import PPO
+
+    from dwenv.training import main as train_main
+
+    torch.set_num_threads(1)
+    assert main(_job(tmp_path / "student", 1, **{"--activation": "relu"})) == 0
+    student = tmp_path / "student" / "final.zip"
+    common = ["--scenario", "swap", "--scenario-params", '{"n": 4}', "--max-time", "2.0",
+              "--n-neighbors", "3", "--n-envs", "1", "--n-steps", "16", "--batch-size",
+              "64", "--n-epochs", "1", "--eval-episodes", "1", "--no-progress",
+              "--checkpoint-every", "100000", "--eval-every", "100000"]
+    # learning rate 0: the weights cannot move, so the run ends with the student's
+    assert train_main([*common, "--init-from", str(student), "--learning-rate", "0",
+                       "--total-steps", "64", "--out", str(tmp_path / "tuned")]) == 0
+    a = PPO.load(student, device="cpu").policy
+    b = PPO.load(tmp_path / "tuned" / "final.zip", device="cpu").policy
+    assert type(b.features_extractor).__name__ == "Standardize"
+    assert isinstance(b.mlp_extractor.policy_net[1], torch.nn.ReLU)
+    sa, sb = a.state_dict(), b.state_dict()
+    assert sa.keys() == sb.keys() and all((sa[k] == sb[k]).all() for k in sa)
+    args = json.loads((tmp_path / "tuned" / "args.json").read_text())
+    assert args["net_arch"] == [16, 16] and args["init_from"] == str(student)
+    with pytest.raises(SystemExit, match="observes 36 features per UAV, this run 60"):
+        train_main([*common, "--n-neighbors", "6", "--init-from", str(student),
+                    "--total-steps", "64", "--out", str(tmp_path / "bad")])

@@ -145,8 +145,9 @@ class TrainArgs:
     """initial log standard deviation of the Gaussian policy (lower: a residual starts
     close to its planner)"""
     init_from: str = ""
-    """start a new run from this model's weights (e.g. an earlier run's checkpoint, to
-    fine-tune with other settings); "" for fresh weights"""
+    """start a new run from this model's weights (e.g. an earlier run's checkpoint or a
+    distilled student, to fine-tune with other settings); its network's layers,
+    activation and input scaling are the model's own; "" for fresh weights"""
     checkpoint_every: int = 200_000
     """agent-steps between checkpoints"""
     eval_every: int = 200_000
@@ -455,6 +456,43 @@ def plot_learning_curve(out: Path, x_key: str = "step", x_scale: float = 1e6,
     return png
 
 
+ARCHITECTURE = ("net_arch", "activation_fn", "features_extractor_class",
+                "features_extractor_kwargs")  # the policy_kwargs that shape the network
+
+
+def init_architecture(path: str, kwargs: dict, obs_shape: tuple, critic: str) -> dict:
+    """The ``policy_kwargs`` of a run that starts from the weights of the model at
+    ``path``: the network is built as that model's was (its layers, activation and
+    input scaling, e.g. a distilled student's relu layers and ``Standardize``), so that
+    its weights fit; the run's other settings are kept (``log_std_init``, which the
+    weights overwrite).
+
+    Raises:
+        ValueError: when the model observes another number of features than this run
+            (``n_neighbors``, a residual's base action and a central critic's block
+            must match), or its critic is of the other kind.
+    """
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    from dwenv.mappo import CentralCriticPolicy
+
+    data, _, _ = load_from_zip_file(path, load_data=True, device="cpu")
+    got = tuple(data["observation_space"].shape)
+    if got != tuple(obs_shape):
+        raise ValueError(f"init_from {path!r} observes {got[0]} features per UAV, this run "
+                         f"{obs_shape[0]}: its n_neighbors, residual_base and critic must "
+                         "be the model's")
+    central = data["policy_class"] is CentralCriticPolicy
+    if central != (critic == "central"):
+        has = "central" if central else "shared"
+        raise ValueError(f"init_from {path!r} has a {has} critic; this run's critic is "
+                         f"{critic!r}: they must be the same")
+    source = data.get("policy_kwargs") or {}
+    out = {k: v for k, v in kwargs.items() if k not in ARCHITECTURE}
+    out.update({k: source[k] for k in ARCHITECTURE if k in source})
+    return out
+
+
 def main(argv=None, prog: str | None = None) -> int:
     args = parse_args(argv, prog=prog)
     out = Path(args.out)
@@ -472,20 +510,28 @@ def main(argv=None, prog: str | None = None) -> int:
     else:
         if args.resume:
             print(f"no checkpoint in {out}: starting a new run")
-        write_json(out / "args.json", dataclasses.asdict(args))
-        write_json(out / "config.json", provenance(config))  # what the run flies
         policy, extra = "MlpPolicy", {}
         if args.critic == "central":
             from dwenv.mappo import CentralCriticPolicy
 
             policy, extra = CentralCriticPolicy, {"actor_dim": venv.actor_dim}
+        kwargs = {"net_arch": list(args.net_arch), "log_std_init": args.log_std_init, **extra}
+        if args.init_from:
+            try:
+                kwargs = init_architecture(args.init_from, kwargs,
+                                           venv.observation_space.shape, args.critic)
+            except ValueError as exc:  # the model does not fit this run: say why
+                raise SystemExit(f"train: {exc}") from exc
+            if isinstance(kwargs.get("net_arch"), list):  # args.json says what the run flies
+                args = dataclasses.replace(args, net_arch=list(kwargs["net_arch"]))
+        write_json(out / "args.json", dataclasses.asdict(args))
+        write_json(out / "config.json", provenance(config))  # what the run flies
         model = PPO(policy, venv, learning_rate=args.learning_rate, n_steps=args.n_steps,
                     batch_size=args.batch_size, n_epochs=args.n_epochs, gamma=args.gamma,
                     gae_lambda=args.gae_lambda, ent_coef=args.ent_coef, seed=args.seed,
                     clip_range=args.clip_range, target_kl=args.target_kl or None,
-                    policy_kwargs={"net_arch": list(args.net_arch),
-                                   "log_std_init": args.log_std_init, **extra},
-                    tensorboard_log=str(out / "tb"), device="cpu", verbose=0)
+                    policy_kwargs=kwargs, tensorboard_log=str(out / "tb"), device="cpu",
+                    verbose=0)
         if args.init_from:
             # weights only: the step count, optimiser settings and schedule are this run's
             model.set_parameters(args.init_from, exact_match=True, device="cpu")
