@@ -28,7 +28,7 @@ import math
 import numba
 import numpy as np
 
-from dwenv.core.neighbors import _build_cells, offer
+from dwenv.core.neighbors import _build_cells, offer, slot_validity
 from dwenv.physics._sort import sort_head
 from dwenv.shapes import penetration_of
 
@@ -213,28 +213,6 @@ def _listed_kernel(pos, k, rng, z_scale, skin, ref, start, cand, reach, idx, cou
             ref[b, :, :] = sp
             _query(sp, k, rng, start[b], cand[b], idx[b], count[b], last)
     return rebuilt, need
-
-
-@numba.njit(cache=True)
-def _validity(pos, z_scale, rng, sensing2, count, idx, valid):
-    """The observation's valid slots: filled and, by the unscaled distance, within the
-    sensing range (``sensing2``, squared); invalid slots get index 0, as
-    :func:`~dwenv.core.neighbors._observed_kernel` does."""
-    # unscaled, the range is the sensing range: what the query found is within it
-    recheck = z_scale != 1.0 or rng * rng != sensing2
-    for b in range(pos.shape[0]):
-        for i in range(pos.shape[1]):
-            for q in range(idx.shape[2]):
-                ok = q < count[b, i]
-                if ok and recheck:
-                    j = idx[b, i, q]
-                    ex = pos[b, j, 0] - pos[b, i, 0]
-                    ey = pos[b, j, 1] - pos[b, i, 1]
-                    ez = pos[b, j, 2] - pos[b, i, 2]
-                    ok = ex * ex + ey * ey + ez * ez < sensing2
-                valid[b, i, q] = ok
-                if not ok:
-                    idx[b, i, q] = 0
 
 
 @numba.njit(cache=True)
@@ -446,7 +424,7 @@ class NeighborMemo:
         rng = float(sensing_range * max(1.0, z_scale))
         idx, count = self.nearest(pos, k, rng, z_scale)
         valid = np.empty(idx.shape, dtype=np.bool_)
-        _validity(pos, float(z_scale), rng, float(sensing_range) ** 2, count, idx, valid)
+        slot_validity(pos, float(z_scale), rng, float(sensing_range) ** 2, count, idx, valid)
         return idx, valid
 
     def proximity(self, pos: np.ndarray, contact_radius: float, body_height: float, shape,

@@ -186,16 +186,18 @@ def knn_grid_batched(pos, k, rng, z_scale, idx, count):
 
 
 @numba.njit(cache=True)
-def _observed_kernel(pos, k, rng, z_scale, sensing2, idx, valid):
-    """:func:`knn_grid_batched`, then each slot's validity: filled and within the sensing
-    range by the true (unscaled) distance; invalid slots get index 0."""
-    count = np.zeros((pos.shape[0], pos.shape[1]), dtype=np.int64)
-    knn_grid_batched(pos, k, rng, z_scale, idx, count)
+def slot_validity(pos, z_scale, rng, sensing2, count, idx, valid):
+    """The observation's valid slots of ``idx (B, N, k)``, the k nearest within ``rng``
+    in coordinates whose vertical offsets count ``z_scale``: filled (``q < count``) and,
+    by the true (unscaled) distance, within the sensing range (``sensing2``, squared).
+    Invalid slots get index 0."""
+    # unscaled, the range is the sensing range: what the search found is within it
+    recheck = z_scale != 1.0 or rng * rng != sensing2
     for b in range(pos.shape[0]):
         for i in range(pos.shape[1]):
-            for q in range(k):
-                ok = False
-                if q < count[b, i]:
+            for q in range(idx.shape[2]):
+                ok = q < count[b, i]
+                if ok and recheck:
                     j = idx[b, i, q]
                     ex = pos[b, j, 0] - pos[b, i, 0]
                     ey = pos[b, j, 1] - pos[b, i, 1]
@@ -204,6 +206,14 @@ def _observed_kernel(pos, k, rng, z_scale, sensing2, idx, valid):
                 valid[b, i, q] = ok
                 if not ok:
                     idx[b, i, q] = 0
+
+
+@numba.njit(cache=True)
+def _observed_kernel(pos, k, rng, z_scale, sensing2, idx, valid):
+    """:func:`knn_grid_batched`, then each slot's validity (:func:`slot_validity`)."""
+    count = np.zeros((pos.shape[0], pos.shape[1]), dtype=np.int64)
+    knn_grid_batched(pos, k, rng, z_scale, idx, count)
+    slot_validity(pos, z_scale, rng, sensing2, count, idx, valid)
 
 
 def observed_neighbors(pos: np.ndarray, k: int, sensing_range: float, z_scale: float):
