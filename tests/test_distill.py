@@ -131,6 +131,8 @@ def test_a_resumed_job_ends_where_an_unbroken_one_does(tmp_path):
     # the student is an ordinary trained model: its args say how it observes and acts
     policy = SB3Policy(str(tmp_path / "whole" / "final.zip"))
     assert policy.action_repeat == 1 and policy.observation["n_neighbors"] == 3
+    saved = json.loads((tmp_path / "whole" / "args.json").read_text())
+    assert saved["net_arch"] == [16, 16]  # the student's layers, not TrainArgs' default
     assert (tmp_path / "whole" / "learning_curve.png").stat().st_size > 0
     # its input scaling came from the first iteration's rows and was saved with it
     from dwenv.extractors import Standardize

@@ -242,7 +242,9 @@ def main(argv=None, prog: str | None = None) -> int:
         progress_file.unlink(missing_ok=True)
         (out / "eval.csv").unlink(missing_ok=True)
         write_json(out / "distill.json", dataclasses.asdict(args))
-        write_json(out / "args.json", dataclasses.asdict(train))
+        # the student's layers, so that args.json says what the network is
+        write_json(out / "args.json", {**dataclasses.asdict(train),
+                                       "net_arch": list(args.net_arch)})
         write_json(out / "config.json", provenance(config))
     rows = _read_csv(out / "eval.csv")
     rows = [r for r in rows if int(r["iteration"]) <= done]
