@@ -179,3 +179,11 @@ def test_small_fleets_carry_no_memo_and_bad_skins_are_named():
             NeighborMemo(skin=bad)
     with pytest.raises(ValueError, match="pair_skin"):
         NeighborMemo(pair_skin=float("inf"))
+    memo = NeighborMemo()
+    pos = np.random.default_rng(0).uniform(size=(1, 70, 3))
+    idx, count = memo.nearest(pos, 0, 1.0)  # no neighbours asked for: none, no lists
+    assert idx.shape == (1, 70, 0) and not count.any() and memo.builds == 0
+    for bad in (dict(k=-1), dict(k=2.5), dict(rng=0.0), dict(rng=float("nan")),
+                dict(z_scale=-1.0)):
+        with pytest.raises(ValueError, match="NeighborMemo.nearest"):
+            memo.nearest(pos, **{"k": 3, "rng": 1.0, **bad})

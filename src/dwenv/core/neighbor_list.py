@@ -5,10 +5,10 @@ the observation's neighbours and for the step's contacts, closest pair and shape
 
 When the list is built, from positions ``P0``, UAV i keeps as candidates every UAV
 nearer than ``R_i = min(d_k, range) + skin``, where ``d_k`` is its k-th nearest distance
-at ``P0``. While every UAV is within ``delta`` of where it was at the build, with
-``4 delta < skin``, those candidates hold the current answer: a UAV outside them is now
-farther than ``R_i - 2 delta``, while the current k nearest (or the range) lie within
-``min(d_k, range) + 2 delta``. Once a UAV has moved farther, the list is built again.
+at ``P0``, nearest first. A query ranks only those, then checks itself
+(:func:`_still_exact`): a UAV outside them is now at least ``R_i - moved_i - max moved``
+away, so the answer stands while that is beyond the k-th neighbour found (or the
+range). Where it is not, the episode's lists are built again and the query repeated.
 
 The answer is the same as :func:`~dwenv.core.neighbors.knn_grid`'s, bit for bit: the same
 distances, computed in the same order, ranked by the same total order on
@@ -360,9 +360,9 @@ class _Lists:
 
 
 class NeighborMemo:
-    """Lists kept across steps: candidates for :meth:`observed` (the observation's k
-    nearest) and pairs for :meth:`proximity` (contacts, the closest pair, the shape's
-    depth).
+    """Lists kept across steps: candidates for :meth:`nearest` (ORCA's neighbours) and
+    :meth:`observed` (the observation's), and pairs for :meth:`proximity` (contacts,
+    the closest pair, the shape's depth).
 
     One memo may serve any sequence of states, in any order (a branch, a reset, a
     subset of episodes): every answer is the fresh search's, and a memo only saves work
@@ -401,8 +401,15 @@ class NeighborMemo:
         """``(idx (B, N, k), count (B, N))``: each UAV's k nearest others within ``rng``,
         nearest first, vertical offsets multiplied by ``z_scale``, as
         :func:`dwenv.core.neighbors.knn_grid` gives them (slots past ``count`` are 0)."""
+        if not (isinstance(k, (int, np.integer)) and k >= 0):
+            raise ValueError(f"NeighborMemo.nearest k = {k!r}: must be an integer >= 0")
+        if not (math.isfinite(rng) and rng > 0 and math.isfinite(z_scale) and z_scale > 0):
+            raise ValueError(f"NeighborMemo.nearest rng = {rng!r}, z_scale = {z_scale!r}: "
+                             "each must be a finite number > 0")
         pos = np.ascontiguousarray(pos, dtype=np.float64)
         b, n = pos.shape[:2]
+        if k == 0 or n < 2:
+            return np.zeros((b, n, k), dtype=np.int64), np.zeros((b, n), dtype=np.int64)
         lists = self._lists(("nearest", b, n, int(k), float(rng), float(z_scale)), b, n)
         idx = np.zeros((b, n, k), dtype=np.int64)
         count = np.zeros((b, n), dtype=np.int64)
