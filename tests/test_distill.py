@@ -201,3 +201,42 @@ def test_ppo_starts_from_a_distilled_student(tmp_path):
     with pytest.raises(SystemExit, match="observes 36 features per UAV, this run 60"):
         train_main([*common, "--n-neighbors", "6", "--init-from", str(student),
                     "--total-steps", "64", "--out", str(tmp_path / "bad")])
+
+
+def test_a_value_warmup_trains_the_critic_alone_then_the_actor(tmp_path):
+    """--value-warmup W: the updates on the first W agent-steps move only the value
+    network (a distilled student's critic was never fitted); later ones move both."""
+    from stable_baselines3 import PPO
+
+    from dwenv.training import critic_parameters
+    from dwenv.training import main as train_main
+
+    torch.set_num_threads(1)
+    assert main(_job(tmp_path / "student", 1, **{"--activation": "relu"})) == 0
+    student = tmp_path / "student" / "final.zip"
+    common = ["--scenario", "swap", "--scenario-params", '{"n": 4}', "--max-time", "2.0",
+              "--n-neighbors", "3", "--n-envs", "1", "--n-steps", "16", "--batch-size",
+              "64", "--n-epochs", "2", "--eval-episodes", "1", "--no-progress",
+              "--checkpoint-every", "100000", "--eval-every", "100000",
+              "--init-from", str(student), "--learning-rate", "1e-3"]
+    a = PPO.load(student, device="cpu").policy
+
+    def moved(run):  # (actor parameters changed, critic parameters changed)
+        b = PPO.load(tmp_path / run / "final.zip", device="cpu").policy
+        critic = critic_parameters(b)
+        out = {True: False, False: False}
+        for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
+            out[id(pb) in critic] |= not torch.equal(pa, pb)
+        return out[False], out[True]
+
+    # one rollout = 1 copy x 4 UAVs x 16 steps = 64 agent-steps
+    assert train_main([*common, "--value-warmup", "128", "--total-steps", "128",
+                       "--out", str(tmp_path / "warm")]) == 0
+    assert moved("warm") == (False, True)
+    assert train_main([*common, "--value-warmup", "64", "--total-steps", "128",
+                       "--out", str(tmp_path / "both")]) == 0
+    assert moved("both") == (True, True)
+    with pytest.raises(ValueError, match="value_warmup = -1: must be"):
+        from dwenv.training import TrainArgs
+
+        TrainArgs(value_warmup=-1)

@@ -148,6 +148,11 @@ class TrainArgs:
     """start a new run from this model's weights (e.g. an earlier run's checkpoint or a
     distilled student, to fine-tune with other settings); its network's layers,
     activation and input scaling are the model's own; "" for fresh weights"""
+    value_warmup: int = 0
+    """agent-steps at the start of the run in which only the value network learns (the
+    actor's layers and log std frozen), for a run whose critic was never trained, e.g.
+    one started from a distilled student (init_from): its first updates would otherwise
+    move the actor along the advantages of a random critic; 0 for none (docs/RL.md)"""
     checkpoint_every: int = 200_000
     """agent-steps between checkpoints"""
     eval_every: int = 200_000
@@ -173,7 +178,8 @@ class TrainArgs:
         for name, lo in (("n_envs", 1), ("total_steps", 1), ("n_steps", 1), ("batch_size", 2),
                          ("n_epochs", 1), ("checkpoint_every", 1), ("eval_every", 1),
                          ("eval_episodes", 1), ("seed", 0), ("n_neighbors", 0),
-                         ("action_repeat", 1), ("curriculum_block", 1)):
+                         ("action_repeat", 1), ("curriculum_block", 1),
+                         ("value_warmup", 0)):
             check_int(own, name, getattr(self, name), lo)
         ranges = (("learning_rate", 0.0, math.inf, False), ("gamma", 0.0, 1.0, True),
                   ("gae_lambda", 0.0, 1.0, False), ("clip_range", 0.0, 1.0, True),
@@ -313,6 +319,7 @@ class TrainingCallback(BaseCallback):
         self.next_eval = (t // self.args.eval_every + 1) * self.args.eval_every
         self.bar = tqdm(total=self.args.total_steps, initial=t, unit="step",
                         disable=not self.args.progress, desc="ppo")
+        freeze_actor(self.model.policy, 0 < self.args.value_warmup >= t)
 
     def _on_step(self) -> bool:
         t = self.model.num_timesteps
@@ -329,12 +336,35 @@ class TrainingCallback(BaseCallback):
         return True
 
     def _on_rollout_end(self) -> None:
-        """With a curriculum, the next rollout's config; a new one resets every copy."""
+        """The actor thaws once the value warm-up is over (the update after this rollout
+        is the first to train it). With a curriculum, the next rollout's config; a new
+        one resets every copy."""
+        # the update on the rollout that ends at step t trains the actor once t > warmup
+        freeze_actor(self.model.policy, 0 < self.args.value_warmup >= self.model.num_timesteps)
         if self.stages:
             follow_curriculum(self.model, self.args, self.stages)
 
     def _on_training_end(self) -> None:
         self.bar.close()
+
+
+def critic_parameters(policy) -> set[int]:
+    """The ids of the parameters only the value function uses: the value head, the
+    value network of the MLP extractor (SB3's and the central critic's) and a value
+    features extractor of its own."""
+    parts = [policy.value_net, policy.mlp_extractor.value_net]
+    if not getattr(policy, "share_features_extractor", True):
+        parts.append(policy.vf_features_extractor)
+    return {id(p) for part in parts for p in part.parameters()}
+
+
+def freeze_actor(policy, frozen: bool) -> None:
+    """Stop (``frozen``) or restart PPO's updates of every parameter but the critic's:
+    frozen ones get no gradient, so Adam leaves them unchanged."""
+    critic = critic_parameters(policy)
+    for p in policy.parameters():
+        if id(p) not in critic:
+            p.requires_grad_(not frozen)
 
 
 def follow_curriculum(model, args: TrainArgs, stages: list) -> None:

@@ -15,7 +15,6 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
-from dwenv.physics._sort import sort_head
 from dwenv.physics.jet import (
     _GL_W,
     _GL_X,
@@ -113,8 +112,9 @@ def _apply(lin, ang, rot, b, j, a, ax, ay, az, dx, dy, rho, arm_coef, r_j, torqu
 def _build_grid(pos_b, cell, start, items, cell_of):
     """Bin UAVs into square horizontal cells (vertical columns) of side ``cell``.
 
-    Returns (x0, y0, nx, ny); ``items[start[c]:start[c + 1]]`` are cell c's UAVs in
-    index order (a counting sort)."""
+    Returns (x0, y0, nx, ny); ``items[start[c]:start[c + 1]]`` are cell c's UAVs from
+    the lowest up (a counting sort by cell, then an insertion sort by height in each
+    cell, which holds about one UAV)."""
     n = pos_b.shape[0]
     x0, y0 = pos_b[0, 0], pos_b[0, 1]
     x1, y1 = x0, y0
@@ -134,9 +134,13 @@ def _build_grid(pos_b, cell, start, items, cell_of):
     for c in range(nx * ny):
         start[c + 1] += start[c]
     fill = start[: nx * ny].copy()
-    for j in range(n):  # in index order, so each cell lists its UAVs in index order
+    for j in range(n):
         c = cell_of[j]
-        items[fill[c]] = j
+        q = fill[c]
+        while q > start[c] and pos_b[items[q - 1], 2] > pos_b[j, 2]:  # by height
+            items[q] = items[q - 1]
+            q -= 1
+        items[q] = j
         fill[c] += 1
     return x0, y0, nx, ny
 
@@ -159,14 +163,34 @@ def _columns(pos_b, start, items, cell_of):
     return x0, y0, nx, ny, cell, zlo
 
 
+@numba.njit(cache=True, inline="always")
+def _deeper(depth, idx, a, b):
+    """Whether hit ``a`` flies after hit ``b`` in the stack rule's order: by depth, and
+    by UAV index at equal depths (the order all-pairs finds them in)."""
+    return depth[a] > depth[b] or (depth[a] == depth[b] and idx[a] > idx[b])
+
+
 @numba.njit(cache=True)
-def _capsule_candidates(pos_b, i, hx, hy, depth_max, reach, x0, y0, nx, ny, cell, start,
-                        items, cand):
-    """UAVs whose horizontal position lies within ``reach`` of the segment from UAV i
-    down its jet axis's horizontal run ``depth_max * (-hx, -hy)``: every UAV the jet can
-    touch, sorted by index. Returns their number."""
-    ax, ay = pos_b[i, 0], pos_b[i, 1]
+def _capsule_candidates(pos_b, i, hx, hy, depth_max, ra, rb, den, s_tilt, x0, y0, nx, ny,
+                        cell, start, items, cand):
+    """UAVs the jet of UAV i can touch: within its reach ``ra + rb d`` of the jet axis at
+    their depth ``d`` below it (``d <= depth_max``), the axis tilted by ``s_tilt`` (the
+    sine of its angle from the vertical, ``den = a_z - rb s_tilt > 0``) with horizontal
+    run ``(-hx, -hy)`` per metre of depth. Returns their number; they are in cell order.
+
+    Seen from above, such a UAV lies within ``reach(depth_max)`` of the axis' horizontal
+    trace (a capsule) and, in a cell at least ``h`` from that trace, at a depth of at
+    least ``d_lo = (h - ra) / rb``; its height is then at most ``z_i - d_lo den + ra
+    s_tilt`` (its offset from the axis, at most the reach, tilts by ``s_tilt``). Cells
+    list their UAVs from the lowest up, so each cell's scan stops at the first UAV above
+    that height: the cone, not its bounding cylinder, is searched. Every bound carries a
+    rounding margin; the kernel's exact tests follow.
+
+    Unsorted on purpose: a source adds one push to each UAV it hits, so the order of its
+    hits changes no sum, and the stack rule orders them by (depth, index) itself."""
+    ax, ay, az = pos_b[i, 0], pos_b[i, 1], pos_b[i, 2]
     bx, by = ax - depth_max * hx, ay - depth_max * hy
+    reach = ra + rb * depth_max
     r = reach + 1e-9 * (1.0 + reach)  # rounding margin: the exact tests follow
     lo_x = int(math.floor((min(ax, bx) - r - x0) / cell))
     hi_x = int(math.floor((max(ax, bx) + r - x0) / cell))
@@ -174,12 +198,27 @@ def _capsule_candidates(pos_b, i, hx, hy, depth_max, reach, x0, y0, nx, ny, cell
     hi_y = int(math.floor((max(ay, by) + r - y0) / cell))
     sx, sy = bx - ax, by - ay
     s2 = sx * sx + sy * sy
+    half_diag = 0.70710679 * cell  # >= sqrt(2) / 2 cell
+    z_margin = 1e-9 * (1.0 + abs(az) + reach)
     m = 0
     for cx in range(max(lo_x, 0), min(hi_x, nx - 1) + 1):
         for cy in range(max(lo_y, 0), min(hi_y, ny - 1) + 1):
             c = cx * ny + cy
+            if start[c] == start[c + 1]:
+                continue
+            # the cell's least distance from the trace, from its centre's
+            qx, qy = x0 + (cx + 0.5) * cell - ax, y0 + (cy + 0.5) * cell - ay
+            t = 0.0 if s2 <= 0.0 else min(max((qx * sx + qy * sy) / s2, 0.0), 1.0)
+            h = math.sqrt((qx - t * sx) ** 2 + (qy - t * sy) ** 2) - half_diag - 1e-9 * (
+                1.0 + reach)
+            if h > r:
+                continue
+            d_lo = (h - ra) / rb if rb > 0.0 and h > ra else 0.0
+            z_top = az - d_lo * den + ra * s_tilt + z_margin
             for q in range(start[c], start[c + 1]):
                 j = items[q]
+                if pos_b[j, 2] > z_top:
+                    break  # this and every UAV above it in the cell are out of reach
                 if j == i:
                     continue
                 qx, qy = pos_b[j, 0] - ax, pos_b[j, 1] - ay
@@ -188,7 +227,6 @@ def _capsule_candidates(pos_b, i, hx, hy, depth_max, reach, x0, y0, nx, ny, cell
                 if ddx * ddx + ddy * ddy <= r * r:
                     cand[m] = j
                     m += 1
-    sort_head(cand, m)  # the all-pairs order: forces and the stack rule sum the same way
     return m
 
 
@@ -275,10 +313,12 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
                     box = (d_max * abs(r02) + 2.0 * reach_max) * (
                         d_max * abs(r12) + 2.0 * reach_max)
                     if box < 0.25 * nx * ny * cell * cell:
-                        m = _capsule_candidates(pos[b], i, r02, r12, d_max, reach_max, x0, y0,
-                                                nx, ny, cell, start, items, cand)
+                        m = _capsule_candidates(pos[b], i, r02, r12, d_max, ra, rb, den,
+                                                s_tilt, x0, y0, nx, ny, cell, start, items,
+                                                cand)
                         use_cand = True
-            # j in index order: every UAV, or the grid's candidates (sorted by index)
+            # j: every UAV in index order, or the grid's candidates in cell order (each j
+            # gets one push from source i, so the order changes no sum)
             q = -1
             j = -1
             while True:
@@ -367,10 +407,10 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
             if n_hit == 0:
                 continue
             # stack rule: each jet reaches a UAV through the UAVs above it in the jet
-            for k in range(n_hit):  # insertion sort by depth (stable)
+            for k in range(n_hit):  # insertion sort by (depth, index): the all-pairs order
                 order[k] = k
                 q = k
-                while q > 0 and h_depth[order[q - 1]] > h_depth[order[q]]:
+                while q > 0 and _deeper(h_depth, h_j, order[q - 1], order[q]):
                     order[q - 1], order[q] = order[q], order[q - 1]
                     q -= 1
             passed = 1.0
@@ -414,8 +454,8 @@ def _jet_hits_kernel(pos, rot, hit_r2, tilt, use_grid, hits):
                     d_max = max(((pos[b, i, 2] - zlo) + reach * s_tilt) / a_z, 0.0)
                     hx = rot[b, i, 0, 2] if tilt else 0.0
                     hy = rot[b, i, 1, 2] if tilt else 0.0
-                    m = _capsule_candidates(pos[b], i, hx, hy, d_max, reach, x0, y0, nx, ny,
-                                            cell, start, items, cand)
+                    m = _capsule_candidates(pos[b], i, hx, hy, d_max, reach, 0.0, a_z,
+                                            s_tilt, x0, y0, nx, ny, cell, start, items, cand)
                     use_cand = True
             for q in range(m):
                 j = cand[q] if use_cand else q
