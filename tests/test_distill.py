@@ -172,6 +172,18 @@ def test_a_mix_flies_each_config_in_turn_and_the_student_observes_as_trained(tmp
     assert rows.shape[1] == 12 + 3 * 8  # the student's 3 neighbours, whatever the mix says
 
 
+def _student_and_ppo_args(tmp_path, epochs: int):
+    """A one-iteration relu student of the 4-UAV swap, and train/ppo.py arguments for
+    a short run on its env (one copy: a rollout is 4 UAVs x 16 steps = 64 agent-steps)."""
+    torch.set_num_threads(1)
+    assert main(_job(tmp_path / "student", 1, **{"--activation": "relu"})) == 0
+    common = ["--scenario", "swap", "--scenario-params", '{"n": 4}', "--max-time", "2.0",
+              "--n-neighbors", "3", "--n-envs", "1", "--n-steps", "16", "--batch-size",
+              "64", "--n-epochs", str(epochs), "--eval-episodes", "1", "--no-progress",
+              "--checkpoint-every", "100000", "--eval-every", "100000"]
+    return tmp_path / "student" / "final.zip", common
+
+
 def test_ppo_starts_from_a_distilled_student(tmp_path):
     """train/ppo.py --init-from builds the student's own network (relu layers, its
     input scaling) and starts from its weights exactly; a mismatched observation is
@@ -180,13 +192,7 @@ def test_ppo_starts_from_a_distilled_student(tmp_path):
 
     from dwenv.training import main as train_main
 
-    torch.set_num_threads(1)
-    assert main(_job(tmp_path / "student", 1, **{"--activation": "relu"})) == 0
-    student = tmp_path / "student" / "final.zip"
-    common = ["--scenario", "swap", "--scenario-params", '{"n": 4}', "--max-time", "2.0",
-              "--n-neighbors", "3", "--n-envs", "1", "--n-steps", "16", "--batch-size",
-              "64", "--n-epochs", "1", "--eval-episodes", "1", "--no-progress",
-              "--checkpoint-every", "100000", "--eval-every", "100000"]
+    student, common = _student_and_ppo_args(tmp_path, epochs=1)
     # learning rate 0: the weights cannot move, so the run ends with the student's
     assert train_main([*common, "--init-from", str(student), "--learning-rate", "0",
                        "--total-steps", "64", "--out", str(tmp_path / "tuned")]) == 0
@@ -211,14 +217,8 @@ def test_a_value_warmup_trains_the_critic_alone_then_the_actor(tmp_path):
     from dwenv.training import critic_parameters
     from dwenv.training import main as train_main
 
-    torch.set_num_threads(1)
-    assert main(_job(tmp_path / "student", 1, **{"--activation": "relu"})) == 0
-    student = tmp_path / "student" / "final.zip"
-    common = ["--scenario", "swap", "--scenario-params", '{"n": 4}', "--max-time", "2.0",
-              "--n-neighbors", "3", "--n-envs", "1", "--n-steps", "16", "--batch-size",
-              "64", "--n-epochs", "2", "--eval-episodes", "1", "--no-progress",
-              "--checkpoint-every", "100000", "--eval-every", "100000",
-              "--init-from", str(student), "--learning-rate", "1e-3"]
+    student, common = _student_and_ppo_args(tmp_path, epochs=2)
+    common += ["--init-from", str(student), "--learning-rate", "1e-3"]
     a = PPO.load(student, device="cpu").policy
 
     def moved(run):  # (actor parameters changed, critic parameters changed)
@@ -229,7 +229,6 @@ def test_a_value_warmup_trains_the_critic_alone_then_the_actor(tmp_path):
             out[id(pb) in critic] |= not torch.equal(pa, pb)
         return out[False], out[True]
 
-    # one rollout = 1 copy x 4 UAVs x 16 steps = 64 agent-steps
     assert train_main([*common, "--value-warmup", "128", "--total-steps", "128",
                        "--out", str(tmp_path / "warm")]) == 0
     assert moved("warm") == (False, True)
