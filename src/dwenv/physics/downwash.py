@@ -198,32 +198,35 @@ def _capsule_candidates(pos_b, i, hx, hy, depth_max, ra, rb, den, s_tilt, x0, y0
     hi_y = int(math.floor((max(ay, by) + r - y0) / cell))
     sx, sy = bx - ax, by - ay
     s2 = sx * sx + sy * sy
-    half_diag = 0.70710679 * cell  # >= sqrt(2) / 2 cell
-    z_margin = 1e-9 * (1.0 + abs(az) + reach)
+    half_diag = 0.70710679 * cell + 1e-9 * (1.0 + reach)  # >= sqrt(2) / 2 cell
+    z_high = az + ra * s_tilt + 1e-9 * (1.0 + abs(az) + reach)  # the bound at d_lo = 0
+    far = (r + half_diag) ** 2  # cells whose centre is farther hold no candidate
+    near = (ra + half_diag) ** 2 if rb > 0.0 else math.inf  # d_lo = 0 this close
     m = 0
     for cx in range(max(lo_x, 0), min(hi_x, nx - 1) + 1):
+        qx = x0 + (cx + 0.5) * cell - ax
         for cy in range(max(lo_y, 0), min(hi_y, ny - 1) + 1):
             c = cx * ny + cy
-            if start[c] == start[c + 1]:
-                continue
+            if start[c] == start[c + 1] or pos_b[items[start[c]], 2] > z_high:
+                continue  # empty, or its lowest UAV above any the cone reaches
             # the cell's least distance from the trace, from its centre's
-            qx, qy = x0 + (cx + 0.5) * cell - ax, y0 + (cy + 0.5) * cell - ay
+            qy = y0 + (cy + 0.5) * cell - ay
             t = 0.0 if s2 <= 0.0 else min(max((qx * sx + qy * sy) / s2, 0.0), 1.0)
-            h = math.sqrt((qx - t * sx) ** 2 + (qy - t * sy) ** 2) - half_diag - 1e-9 * (
-                1.0 + reach)
-            if h > r:
+            dist2 = (qx - t * sx) ** 2 + (qy - t * sy) ** 2
+            if dist2 > far:
                 continue
-            d_lo = (h - ra) / rb if rb > 0.0 and h > ra else 0.0
-            z_top = az - d_lo * den + ra * s_tilt + z_margin
+            z_top = z_high
+            if dist2 > near:
+                z_top -= (math.sqrt(dist2) - half_diag - ra) / rb * den
             for q in range(start[c], start[c + 1]):
                 j = items[q]
                 if pos_b[j, 2] > z_top:
                     break  # this and every UAV above it in the cell are out of reach
                 if j == i:
                     continue
-                qx, qy = pos_b[j, 0] - ax, pos_b[j, 1] - ay
-                t = 0.0 if s2 <= 0.0 else min(max((qx * sx + qy * sy) / s2, 0.0), 1.0)
-                ddx, ddy = qx - t * sx, qy - t * sy
+                ux, uy = pos_b[j, 0] - ax, pos_b[j, 1] - ay
+                t = 0.0 if s2 <= 0.0 else min(max((ux * sx + uy * sy) / s2, 0.0), 1.0)
+                ddx, ddy = ux - t * sx, uy - t * sy
                 if ddx * ddx + ddy * ddy <= r * r:
                     cand[m] = j
                     m += 1
