@@ -239,3 +239,35 @@ def test_a_value_warmup_trains_the_critic_alone_then_the_actor(tmp_path):
         from dwenv.training import TrainArgs
 
         TrainArgs(value_warmup=-1)
+
+
+def test_a_job_starts_from_an_earlier_student(tmp_path):
+    """init_from: the student starts as the given model (its layers, its input scaling
+    and its weights) and, with betas[0] < 1, flies the first iteration itself."""
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    assert main(_job(tmp_path / "first", 1, **{"--activation": "relu"})) == 0
+    first = tmp_path / "first" / "final.zip"
+    assert main(_job(tmp_path / "more", 1, **{"--init-from": str(first),
+                                              "--betas": "[0.0]"})) == 0
+    row = _read_csv_rows(tmp_path / "more" / "eval.csv")[0]
+    assert float(row["beta"]) == 0.0 and row["student_collect_success"] != "nan"
+    a = PPO.load(first, device="cpu").policy
+    b = PPO.load(tmp_path / "more" / "final.zip", device="cpu").policy
+    assert isinstance(b.mlp_extractor.policy_net[1], torch.nn.ReLU)
+    assert torch.equal(a.features_extractor.mean, b.features_extractor.mean)
+    assert not torch.equal(a.action_net.weight, b.action_net.weight)  # refitted
+    assert json.loads((tmp_path / "more" / "args.json").read_text())["net_arch"] == [16, 16]
+    assert DistillArgs(betas=[0.5], init_from=str(first)).betas == [0.5]
+    student = {"action_repeat": 1, "n_neighbors": 5, **SWAP}
+    with pytest.raises(SystemExit, match="observes 36 features per UAV, the student's config"):
+        main(_job(tmp_path / "bad", 1, **{"--init-from": str(first),
+                                          "--student": json.dumps(student)}))
+
+
+def _read_csv_rows(path):
+    import csv
+
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))

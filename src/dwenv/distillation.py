@@ -55,6 +55,12 @@ class DistillArgs:
     standardize: bool = True
     """standardise the observation with the first iteration's mean and std
     (dwenv.extractors.Standardize)"""
+    init_from: str = ""
+    """start the student from this SB3 model (a committed name, e.g.
+    distilled_orca_jet_fade, or a .zip such as an earlier job's checkpoint): its layers,
+    activation, input scaling and weights, in place of net_arch, activation and
+    standardize; the first iteration may then be the student's (betas[0] < 1). "" for a
+    new network"""
     mix: list = field(default_factory=list)
     """EnvConfig overrides over the student's env, one config per episode batch in turn
     (e.g. several fleet sizes); empty: the student's own config"""
@@ -92,10 +98,10 @@ class DistillArgs:
                 and all(isinstance(b, (int, float)) and 0 <= b <= 1 for b in self.betas)):
             raise ValueError(f"{own}.betas = {self.betas!r}: must be a non-empty list of "
                              "probabilities in [0, 1]")
-        if self.betas[0] != 1:
+        if self.betas[0] != 1 and not self.init_from:
             raise ValueError(f"{own}.betas = {self.betas!r}: the first must be 1 (the teacher "
                              "flies the first iteration, whose rows set the student's input "
-                             "scaling)")
+                             "scaling), unless init_from gives the student")
         check_choice(own, "activation", self.activation, ACTIVATIONS)
         if not all(isinstance(h, int) and h >= 1 for h in self.net_arch) or not self.net_arch:
             raise ValueError(f"{own}.net_arch = {self.net_arch!r}: must be a non-empty list of "
@@ -200,6 +206,23 @@ def _new_student(args: DistillArgs, train, config, obs: np.ndarray):
                policy_kwargs=kwargs)
 
 
+def _initial_student(args: DistillArgs, config):
+    """The model ``init_from`` names, checked against what ``config`` observes."""
+    from stable_baselines3 import PPO
+
+    from dwenv.models import resolve
+    from dwenv.sb3 import DownwashVecEnv
+
+    path = resolve(args.init_from)
+    model = PPO.load(path, device="cpu")
+    want = DownwashVecEnv(config, n_envs=1).observation_space.shape
+    if tuple(model.observation_space.shape) != tuple(want):
+        raise SystemExit(f"distill: init_from {args.init_from!r} observes "
+                         f"{model.observation_space.shape[0]} features per UAV, the student's "
+                         f"config {want[0]}: its n_neighbors must be the model's")
+    return model
+
+
 def _evaluate(model, config, args: DistillArgs) -> dict:
     from dwenv.evaluation import evaluate
     from dwenv.learned import SB3Policy
@@ -234,17 +257,20 @@ def main(argv=None, prog: str | None = None) -> int:
     done = -1
     if args.resume and progress_file.is_file():
         done = int(json.loads(progress_file.read_text())["iteration"])
-    model = None  # made after the first iteration, from its rows
+    model = None  # made after the first iteration, from its rows (or init_from's)
     if done >= 0:
         model = PPO.load(out / "checkpoints" / f"iter_{done:03d}.zip", device="cpu")
         print(f"resuming after iteration {done}")
     else:  # a new job: whatever an earlier one left here is no resume point
+        net_arch = list(args.net_arch)
+        if args.init_from:
+            model = _initial_student(args, config)
+            net_arch = list(model.policy_kwargs.get("net_arch", net_arch))
         progress_file.unlink(missing_ok=True)
         (out / "eval.csv").unlink(missing_ok=True)
         write_json(out / "distill.json", dataclasses.asdict(args))
         # the student's layers, so that args.json says what the network is
-        write_json(out / "args.json", {**dataclasses.asdict(train),
-                                       "net_arch": list(args.net_arch)})
+        write_json(out / "args.json", {**dataclasses.asdict(train), "net_arch": net_arch})
         write_json(out / "config.json", provenance(config))
     rows = _read_csv(out / "eval.csv")
     rows = [r for r in rows if int(r["iteration"]) <= done]
