@@ -319,7 +319,7 @@ class TrainingCallback(BaseCallback):
         self.next_eval = (t // self.args.eval_every + 1) * self.args.eval_every
         self.bar = tqdm(total=self.args.total_steps, initial=t, unit="step",
                         disable=not self.args.progress, desc="ppo")
-        freeze_actor(self.model.policy, 0 < self.args.value_warmup >= t)
+        freeze_actor(self.model.policy, self.in_warmup(t))
 
     def _on_step(self) -> bool:
         t = self.model.num_timesteps
@@ -339,13 +339,17 @@ class TrainingCallback(BaseCallback):
         """The actor thaws once the value warm-up is over (the update after this rollout
         is the first to train it). With a curriculum, the next rollout's config; a new
         one resets every copy."""
-        # the update on the rollout that ends at step t trains the actor once t > warmup
-        freeze_actor(self.model.policy, 0 < self.args.value_warmup >= self.model.num_timesteps)
+        freeze_actor(self.model.policy, self.in_warmup(self.model.num_timesteps))
         if self.stages:
             follow_curriculum(self.model, self.args, self.stages)
 
     def _on_training_end(self) -> None:
         self.bar.close()
+
+    def in_warmup(self, t: int) -> bool:
+        """Whether the update on the rollout that ends at agent-step ``t`` is still the
+        value warm-up's: the actor learns once ``t > value_warmup``."""
+        return 0 < t <= self.args.value_warmup
 
 
 def critic_parameters(policy) -> set[int]:
