@@ -96,8 +96,13 @@ def test_cli_compare(tmp_path, capsys):
     argv = ["compare", "--policy", "orca", "--against", "flocking", "--episodes", "2",
             "--max-time", "2", "--out", str(tmp_path)]
     assert main(argv) == 0
-    out = capsys.readouterr().out
-    assert "McNemar exact p" in out
+    captured = capsys.readouterr()
+    assert "McNemar exact p" in captured.out
+    assert "orca:" in captured.err  # a tqdm bar per policy (its desc)
+    assert main([*argv, "--no-progress"]) == 0
+    captured = capsys.readouterr()
+    assert "McNemar exact p" in captured.out and "it/s" not in captured.err
+    assert "orca:" not in captured.err
     data = json.loads((tmp_path / "compare_orca_vs_flocking_sphere.json").read_text())
     assert data["paired"]["episodes"] == 2 and set(data["aggregates"]) == {"orca", "flocking"}
     assert main(["compare", "--policy", "orca", "--against", "orca"]) == 2

@@ -169,7 +169,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
     config = _eval_config(args)
     res = evaluate(make_policy(args.policy, rule=args.planner_rule), config, args.episodes,
-                   args.seed)
+                   args.seed, progress=not args.no_progress)
     print(f"{args.policy} on {config.scenario} ({config.shape}, r_alpha {config.r_alpha}, "
           f"h_alpha {config.h_alpha}), {args.episodes} episodes, seed {args.seed}; downwash "
           f"{config.downwash_params.force_model if config.downwash else 'off'}, vehicle "
@@ -201,7 +201,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     results = {}
     for policy in (args.policy, args.against):
         results[policy] = evaluate(make_policy(policy, rule=args.planner_rule), config,
-                                   args.episodes, args.seed,
+                                   args.episodes, args.seed, progress=not args.no_progress,
                                    desc=_policy_name(policy))
         print(f"{policy}: ", end="")
         _print_aggregates(results[policy].aggregates)
@@ -465,6 +465,8 @@ def _add_eval_args(p: argparse.ArgumentParser) -> None:
     _add_override_args(p)
     p.add_argument("--out", default=None,
                    help="output folder (default: results/<command>_<policy>_<config hash>)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar over the episodes (e.g. when the output is a log)")
 
 
 def build_parser() -> argparse.ArgumentParser:
