@@ -13,7 +13,7 @@ import torch  # noqa: E402
 
 from dwenv import EnvConfig  # noqa: E402
 from dwenv.core import engine, observe  # noqa: E402
-from dwenv.dagger import actor_mean, collect, fit_actor  # noqa: E402
+from dwenv.dagger import actor_mean, collect, contact_weights, fit_actor  # noqa: E402
 from dwenv.distillation import DistillArgs, main, parse_args  # noqa: E402
 from dwenv.evaluation import evaluate  # noqa: E402
 from dwenv.learned import SB3Policy, observed_neighbors  # noqa: E402
@@ -85,6 +85,39 @@ def test_fit_actor_reproduces_its_labels():
     np.testing.assert_allclose(got.act(config, state)[0], act[:4], atol=0.15)
     with pytest.raises(ValueError, match="same non-zero length"):
         fit_actor(model.policy, obs[:3], act[:2], 1, 0)
+
+
+def test_weighted_rows_pull_the_fit_towards_them():
+    """fit_actor(weights=...): on identical inputs with labels +0.4 (weight w) and -0.4
+    (weight 1) the least-squares mean is the weighted mean 0.4 (w - 1) / (w + 1); and
+    contact_weights marks the rows with a valid neighbour within the radius."""
+    torch.set_num_threads(1)
+    config = EnvConfig(**SWAP, n_neighbors=2)
+    model = _student(config, arch=(16,))
+    n = 400
+    obs = np.zeros((n, 12 + 16), dtype=np.float32)
+    act = np.full((n, 3), -0.4, dtype=np.float32)
+    act[: n // 2] = 0.4
+    near = np.arange(n) < n // 2
+    obs[near, 12:15] = [0.1, 0.2, 0.0]  # neighbour 0 at 0.22 m, valid
+    obs[near, 19] = 1.0
+    obs[~near, 20:23] = [0.3, 0.0, 0.0]  # neighbour 1 at 0.3 m, but not valid
+    w = contact_weights(obs, 2, radius=0.25, weight=3.0)
+    assert np.array_equal(w, np.where(near, 3.0, 1.0))
+    assert np.array_equal(contact_weights(obs, 2, radius=0.2, weight=3.0), np.ones(n))
+    same = np.zeros_like(obs)  # the fit sees identical inputs: only the labels differ
+    for weights, want in ((None, 0.0), (w, 0.2)):
+        fit_actor(model.policy, same, act, updates=400, seed=0, batch_size=256,
+                  learning_rate=3e-3, weights=weights)
+        with torch.no_grad():
+            got = actor_mean(model.policy, torch.from_numpy(same[:1])).numpy()
+        np.testing.assert_allclose(got, want, atol=0.05)
+    with pytest.raises(ValueError, match="not all 0"):
+        fit_actor(model.policy, same, act, 1, 0, weights=np.zeros(n))
+    with pytest.raises(ValueError, match=r"expected \(rows, 36\) for 3 neighbours"):
+        contact_weights(obs, 3, 0.4, 2.0)
+    with pytest.raises(ValueError, match=r"DistillArgs.contact_weight = 0: must be a number"):
+        DistillArgs(contact_weight=0)
 
 
 def test_a_model_flies_under_a_config_that_observes_more_neighbours():

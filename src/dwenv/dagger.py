@@ -98,19 +98,54 @@ def actor_mean(policy, obs):
     return policy.action_net(policy.mlp_extractor.forward_actor(features))
 
 
+def contact_weights(obs: np.ndarray, n_neighbors: int, radius: float,
+                    weight: float) -> np.ndarray:
+    """Per-row sampling weights: ``weight`` for the rows whose nearest observed neighbour
+    (a valid one, by its ``rel_x, rel_y, rel_z``) is within ``radius`` m, 1 for the rest.
+
+    ``obs`` is ``(rows, obs_dim)`` in the layout of :func:`dwenv.core.observation.observe`
+    (12 own features, then 8 per neighbour, ``valid`` last)."""
+    if not (radius > 0 and weight > 0):
+        raise ValueError(f"radius = {radius!r} and weight = {weight!r} must both be > 0")
+    want = 12 + 8 * n_neighbors
+    if obs.ndim != 2 or obs.shape[1] != want:
+        raise ValueError(f"obs has shape {obs.shape}: expected (rows, {want}) for "
+                         f"{n_neighbors} neighbours")
+    w = np.ones(len(obs))
+    if n_neighbors == 0:
+        return w
+    nb = obs[:, 12:].reshape(len(obs), n_neighbors, 8)
+    d2 = np.einsum("rka,rka->rk", nb[..., :3], nb[..., :3], dtype=np.float64)
+    near = ((d2 <= radius * radius) & (nb[..., 7] > 0)).any(axis=1)
+    w[near] = weight
+    return w
+
+
 def fit_actor(policy, obs: np.ndarray, actions: np.ndarray, updates: int, seed: int,
-              batch_size: int = 1024, learning_rate: float = 1e-3) -> float:
+              batch_size: int = 1024, learning_rate: float = 1e-3,
+              weights: np.ndarray | None = None) -> float:
     """Fit ``policy``'s mean action to ``actions`` by least squares: ``updates`` Adam steps
     on minibatches drawn (with replacement) from ``seed``, so the cost of a fit does not
     grow with the rows gathered; the value network and the log-std are left alone.
 
-    Returns the mean squared error over the last tenth of the updates.
+    ``weights`` (one per row, >= 0, not all 0): rows are drawn with these relative
+    probabilities (e.g. :func:`contact_weights`) instead of uniformly.
+
+    Returns the mean squared error over the last tenth of the updates (of the rows drawn).
     """
     import torch
 
     if len(obs) != len(actions) or len(obs) == 0:
         raise ValueError(f"obs ({len(obs)} rows) and actions ({len(actions)} rows) must be "
                          "the same non-zero length")
+    cum = None
+    if weights is not None:
+        weights = np.asarray(weights, dtype=np.float64)
+        if weights.shape != (len(obs),) or not np.all(np.isfinite(weights)) or \
+                weights.min() < 0 or weights.sum() <= 0:
+            raise ValueError(f"weights (shape {weights.shape}) must be one finite value >= 0 "
+                             f"per row ({len(obs)}), not all 0")
+        cum = torch.from_numpy(np.cumsum(weights))
     params = [*policy.pi_features_extractor.parameters(),
               *policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
     params = list({id(p): p for p in params}.values())  # a shared extractor appears once
@@ -122,7 +157,11 @@ def fit_actor(policy, obs: np.ndarray, actions: np.ndarray, updates: int, seed: 
     tail = max(1, updates // 10)
     loss_sum = 0.0
     for step in range(updates):
-        idx = torch.randint(len(x), (batch_size,), generator=gen)
+        if cum is None:
+            idx = torch.randint(len(x), (batch_size,), generator=gen)
+        else:  # inverse-CDF draws: any number of rows (torch.multinomial stops at 2^24)
+            u = torch.rand(batch_size, generator=gen, dtype=torch.float64) * cum[-1]
+            idx = torch.searchsorted(cum, u, right=True).clamp_(max=len(x) - 1)
         loss = ((actor_mean(policy, x[idx]) - y[idx]) ** 2).mean()
         optimizer.zero_grad()
         loss.backward()

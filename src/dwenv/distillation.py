@@ -20,6 +20,7 @@ import argparse
 import csv
 import dataclasses
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -76,6 +77,11 @@ class DistillArgs:
     continue_after_collision: bool = True
     """collection episodes fly on after a collision (the states a student reaches when
     it errs); held-out evaluations always end at the first one"""
+    contact_weight: float = 1.0
+    """draw the rows whose nearest observed neighbour is within contact_radius this many
+    times as often in the fit (dwenv.dagger.contact_weights); 1: every row alike"""
+    contact_radius: float = 0.4
+    """m; see contact_weight"""
     updates: int = 800
     """minibatch updates of the fit per iteration, drawn from all rows gathered so far"""
     batch_size: int = 1024
@@ -106,6 +112,11 @@ class DistillArgs:
         if not all(isinstance(h, int) and h >= 1 for h in self.net_arch) or not self.net_arch:
             raise ValueError(f"{own}.net_arch = {self.net_arch!r}: must be a non-empty list of "
                              "layer widths >= 1")
+        for name in ("contact_weight", "contact_radius"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                    and math.isfinite(value) and value > 0):
+                raise ValueError(f"{own}.{name} = {value!r}: must be a number > 0")
         if not self.learning_rate > 0:
             raise ValueError(f"{own}.learning_rate = {self.learning_rate!r}: must be > 0")
         if not isinstance(self.mix, list) or not all(isinstance(m, dict) for m in self.mix):
@@ -240,7 +251,7 @@ def main(argv=None, prog: str | None = None) -> int:
     from stable_baselines3 import PPO
     from tqdm import tqdm
 
-    from dwenv.dagger import collect, fit_actor
+    from dwenv.dagger import collect, contact_weights, fit_actor
     from dwenv.learned import SB3Policy
     from dwenv.provenance import provenance, write_json
     from dwenv.training import plot_learning_curve
@@ -305,9 +316,12 @@ def main(argv=None, prog: str | None = None) -> int:
         ys.append(y)
         if model is None:
             model = _new_student(args, train, config, x)
-        loss = fit_actor(model.policy, np.concatenate(xs), np.concatenate(ys), args.updates,
+        rows_x = np.concatenate(xs)
+        weights = None if args.contact_weight == 1 else contact_weights(
+            rows_x, config.n_neighbors, args.contact_radius, args.contact_weight)
+        loss = fit_actor(model.policy, rows_x, np.concatenate(ys), args.updates,
                          seed=args.seed + it, batch_size=args.batch_size,
-                         learning_rate=args.learning_rate)
+                         learning_rate=args.learning_rate, weights=weights)
         model.save(out / "checkpoints" / f"iter_{it:03d}.zip")
         row = {"iteration": it, "beta": beta, "rows": sum(len(v) for v in xs),
                "loss": loss, "student_collect_success": (float(np.mean(outcomes))
