@@ -28,7 +28,7 @@ import math
 import numba
 import numpy as np
 
-from dwenv.core.neighbors import _build_cells, offer, slot_validity
+from dwenv.core.neighbors import _build_cells, offer_nearer, slot_validity, sq_dist
 from dwenv.physics._sort import sort_head
 from dwenv.shapes import penetration_of
 
@@ -139,15 +139,10 @@ def _query(sp, k, rng, start, cand, idx, count, last):
         lim = rng2
         for s in range(start[i], start[i + 1]):
             j = cand[s]
-            ex = sp[j, 0] - px
-            ey = sp[j, 1] - py
-            ez = sp[j, 2] - pz
-            d2 = ex * ex + ey * ey + ez * ez
+            d2 = sq_dist(sp, j, px, py, pz)
             if d2 > lim or d2 >= rng2:
                 continue
-            m = offer(d2, j, dist, idx[i], m, k)
-            if m == k:
-                lim = dist[k - 1]
+            m, lim = offer_nearer(d2, j, dist, idx[i], m, k, lim)
         count[i] = m
         last[i] = math.sqrt(dist[k - 1]) if 0 < k == m else rng
 

@@ -101,6 +101,24 @@ def offer(d2, j, dist, row, m, k):
     return m
 
 
+@numba.njit(cache=True, inline="always")
+def offer_nearer(d2, j, dist, row, m, k, lim):
+    """:func:`offer` UAV j at squared distance ``d2`` (already checked against ``lim``,
+    the full list's last squared distance, or the range while it is filling); returns
+    the list's new length and its new limit."""
+    m = offer(d2, j, dist, row, m, k)
+    return m, (dist[k - 1] if m == k else lim)
+
+
+@numba.njit(cache=True, inline="always")
+def sq_dist(pos, j, px, py, pz):
+    """Squared distance from ``(px, py, pz)`` to ``pos[j]``, summed x, y, z."""
+    ex = pos[j, 0] - px
+    ey = pos[j, 1] - py
+    ez = pos[j, 2] - pz
+    return ex * ex + ey * ey + ez * ez
+
+
 _COLUMN_ORDER = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1],
                           [-1, -1]], dtype=np.int64)  # own column first, corners last
 
@@ -146,18 +164,13 @@ def knn_grid(pos, k, rng, idx, count):
                     continue
             col = (cx * ny + cy) * nz
             for s in range(start[col + z0], start[col + z1]):
-                ex = spos[s, 0] - px
-                ey = spos[s, 1] - py
-                ez = spos[s, 2] - pz
-                d2 = ex * ex + ey * ey + ez * ez
+                d2 = sq_dist(spos, s, px, py, pz)
                 if d2 > lim or d2 >= rng2:
                     continue
                 j = order[s]
                 if j == i:
                     continue
-                m = offer(d2, j, dist, idx[i], m, k)
-                if m == k:
-                    lim = dist[k - 1]
+                m, lim = offer_nearer(d2, j, dist, idx[i], m, k, lim)
         count[i] = m
 
 
