@@ -13,7 +13,13 @@ import torch  # noqa: E402
 
 from dwenv import EnvConfig  # noqa: E402
 from dwenv.core import engine, observe  # noqa: E402
-from dwenv.dagger import actor_mean, collect, contact_weights, fit_actor  # noqa: E402
+from dwenv.dagger import (  # noqa: E402
+    actor_mean,
+    collect,
+    contact_weights,
+    fit_actor,
+    learning_rate_at,
+)
 from dwenv.distillation import DistillArgs, main, parse_args  # noqa: E402
 from dwenv.evaluation import evaluate  # noqa: E402
 from dwenv.learned import SB3Policy, observed_neighbors  # noqa: E402
@@ -304,3 +310,60 @@ def _read_csv_rows(path):
 
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
+
+
+def test_prior_rows_join_every_fit(tmp_path):
+    """prior_rows: an earlier job's rows are fitted with this job's own; the eval.csv says
+    how many; a folder without rows, or rows of another width, is named."""
+    torch.set_num_threads(1)
+    assert main(_job(tmp_path / "first", 1, **{"--seed": "1"})) == 0  # other episodes
+    first = tmp_path / "first"
+    prior = len(np.load(first / "data" / "iter_000.npz")["obs"])
+    assert main(_job(tmp_path / "with", 1, **{"--prior-rows": json.dumps([str(first)])})) == 0
+    assert main(_job(tmp_path / "without", 1)) == 0
+    with_row = _read_csv_rows(tmp_path / "with" / "eval.csv")[0]
+    without_row = _read_csv_rows(tmp_path / "without" / "eval.csv")[0]
+    assert int(with_row["prior_rows"]) == prior and int(without_row["prior_rows"]) == 0
+    assert with_row["rows"] == without_row["rows"]  # the same collection either way
+    assert with_row["loss"] != without_row["loss"]  # but another fit: more rows drawn from
+    a = SB3Policy(str(tmp_path / "with" / "final.zip")).model.policy.action_net.weight
+    b = SB3Policy(str(tmp_path / "without" / "final.zip")).model.policy.action_net.weight
+    assert not torch.equal(a, b)
+    # an .npz file works as a folder does
+    one = str(first / "data" / "iter_000.npz")
+    assert main(_job(tmp_path / "file", 1, **{"--prior-rows": json.dumps([one])})) == 0
+    c = SB3Policy(str(tmp_path / "file" / "final.zip")).model.policy.action_net.weight
+    assert torch.equal(a, c)
+    with pytest.raises(SystemExit, match="holds no data/iter_"):
+        main(_job(tmp_path / "bad", 1, **{"--prior-rows": json.dumps([str(tmp_path)])}))
+    np.savez(tmp_path / "wide.npz", obs=np.zeros((4, 50), np.float32),
+             actions=np.zeros((4, 3), np.float32))
+    with pytest.raises(SystemExit, match=r"shape \(4, 50\).*observes 36 features"):
+        main(_job(tmp_path / "bad", 1, **{"--prior-rows": json.dumps(
+            [str(tmp_path / "wide.npz")])}))
+    with pytest.raises(ValueError, match=r"DistillArgs.prior_rows = \[3\]"):
+        DistillArgs(prior_rows=[3])
+
+
+def test_updates_per_iteration_and_a_cosine_learning_rate(tmp_path):
+    """updates may be a list per iteration (its last value after it); lr_schedule cosine
+    lowers the fit's rate from learning_rate towards 0 within each fit."""
+    assert learning_rate_at(0, 100, 1e-3, "cosine") == 1e-3
+    assert learning_rate_at(50, 100, 1e-3, "cosine") == pytest.approx(5e-4)
+    assert learning_rate_at(99, 100, 1e-3, "cosine") == pytest.approx(1e-3 * np.sin(np.pi / 200) ** 2)
+    assert learning_rate_at(99, 100, 1e-3, "constant") == 1e-3
+    with pytest.raises(ValueError, match="schedule = 'step'"):
+        learning_rate_at(0, 10, 1e-3, "step")
+    torch.set_num_threads(1)
+    assert main(_job(tmp_path / "list", 3, **{"--updates": "[30, 10]",
+                                              "--lr-schedule": "cosine"})) == 0
+    rows = _read_csv_rows(tmp_path / "list" / "eval.csv")
+    assert [int(r["updates"]) for r in rows] == [30, 10, 10]
+    # a cosine fit is another fit than a constant one from the same draws
+    assert main(_job(tmp_path / "flat", 1, **{"--updates": "30"})) == 0
+    flat = _read_csv_rows(tmp_path / "flat" / "eval.csv")[0]
+    assert int(flat["updates"]) == 30 and flat["loss"] != rows[0]["loss"]
+    with pytest.raises(ValueError, match=r"DistillArgs.updates = \[30, 0\]"):
+        DistillArgs(updates=[30, 0])
+    with pytest.raises(ValueError, match="DistillArgs.lr_schedule = 'step'"):
+        DistillArgs(lr_schedule="step")

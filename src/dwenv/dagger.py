@@ -16,6 +16,8 @@ resumable job.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from dwenv.core import engine
@@ -121,15 +123,28 @@ def contact_weights(obs: np.ndarray, n_neighbors: int, radius: float,
     return w
 
 
+def learning_rate_at(step: int, updates: int, learning_rate: float, schedule: str) -> float:
+    """The fit's learning rate at update ``step`` of ``updates``: ``"constant"``, or
+    ``"cosine"``, ``learning_rate * (1 + cos(pi * step / updates)) / 2`` (half a period,
+    from the full rate at the first update towards 0 at the last)."""
+    if schedule == "constant":
+        return learning_rate
+    if schedule == "cosine":
+        return learning_rate * 0.5 * (1.0 + math.cos(math.pi * step / updates))
+    raise ValueError(f"schedule = {schedule!r}: must be 'constant' or 'cosine'")
+
+
 def fit_actor(policy, obs: np.ndarray, actions: np.ndarray, updates: int, seed: int,
               batch_size: int = 1024, learning_rate: float = 1e-3,
-              weights: np.ndarray | None = None) -> float:
+              weights: np.ndarray | None = None, schedule: str = "constant") -> float:
     """Fit ``policy``'s mean action to ``actions`` by least squares: ``updates`` Adam steps
     on minibatches drawn (with replacement) from ``seed``, so the cost of a fit does not
     grow with the rows gathered; the value network and the log-std are left alone.
 
     ``weights`` (one per row, >= 0, not all 0): rows are drawn with these relative
-    probabilities (e.g. :func:`contact_weights`) instead of uniformly.
+    probabilities (e.g. :func:`contact_weights`) instead of uniformly. ``schedule``:
+    ``"constant"`` keeps ``learning_rate``; ``"cosine"`` lowers it from ``learning_rate``
+    to 0 over the ``updates`` (half a cosine period, stepped after each update).
 
     Returns the mean squared error over the last tenth of the updates (of the rows drawn).
     """
@@ -150,6 +165,7 @@ def fit_actor(policy, obs: np.ndarray, actions: np.ndarray, updates: int, seed: 
               *policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
     params = list({id(p): p for p in params}.values())  # a shared extractor appears once
     optimizer = torch.optim.Adam(params, lr=learning_rate)
+    learning_rate_at(0, updates, learning_rate, schedule)  # a bad schedule is named here
     x = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))
     y = torch.from_numpy(np.ascontiguousarray(actions, dtype=np.float32))
     gen = torch.Generator().manual_seed(int(seed))
@@ -165,6 +181,8 @@ def fit_actor(policy, obs: np.ndarray, actions: np.ndarray, updates: int, seed: 
         loss = ((actor_mean(policy, x[idx]) - y[idx]) ** 2).mean()
         optimizer.zero_grad()
         loss.backward()
+        for group in optimizer.param_groups:
+            group["lr"] = learning_rate_at(step, updates, learning_rate, schedule)
         optimizer.step()
         if step >= updates - tail:
             loss_sum += loss.item()

@@ -31,6 +31,7 @@ import numpy as np
 from dwenv.validation import check_choice, check_int
 
 ACTIVATIONS = ("relu", "tanh")
+LR_SCHEDULES = ("constant", "cosine")
 
 
 @dataclass
@@ -62,6 +63,11 @@ class DistillArgs:
     activation, input scaling and weights, in place of net_arch, activation and
     standardize; the first iteration may then be the student's (betas[0] < 1). "" for a
     new network"""
+    prior_rows: list = field(default_factory=list)
+    """earlier jobs' rows that join every fit of this one: each entry an output folder of
+    a distill job (its data/iter_*.npz) or one such .npz file, in the student's
+    observation layout. With init_from this continues DAgger from a student without
+    dropping the rows its earlier jobs gathered; empty: this job's own rows only"""
     mix: list = field(default_factory=list)
     """EnvConfig overrides over the student's env, one config per episode batch in turn
     (e.g. several fleet sizes); empty: the student's own config"""
@@ -82,8 +88,13 @@ class DistillArgs:
     times as often in the fit (dwenv.dagger.contact_weights); 1: every row alike"""
     contact_radius: float = 0.4
     """m; see contact_weight"""
-    updates: int = 800
-    """minibatch updates of the fit per iteration, drawn from all rows gathered so far"""
+    updates: int | list = 800
+    """minibatch updates of the fit per iteration, drawn from all rows gathered so far:
+    one number, or a list per iteration (after the list, its last value), e.g. [20000,
+    4000] for a long first refit of prior_rows and shorter ones after"""
+    lr_schedule: str = "constant"
+    """the learning rate within each iteration's fit: constant, or cosine (from
+    learning_rate down to 0 over that fit's updates)"""
     batch_size: int = 1024
     learning_rate: float = 1e-3
     seed: int = 0
@@ -97,7 +108,13 @@ class DistillArgs:
 
     def __post_init__(self) -> None:
         own = "DistillArgs"
-        for name, lo in (("iterations", 1), ("episodes", 1), ("every", 1), ("updates", 1),
+        updates = self.updates if isinstance(self.updates, list) else [self.updates]
+        if not updates or not all(isinstance(u, int) and not isinstance(u, bool) and u >= 1
+                                  for u in updates):
+            raise ValueError(f"{own}.updates = {self.updates!r}: must be an integer >= 1 or a "
+                             "non-empty list of them")
+        check_choice(own, "lr_schedule", self.lr_schedule, LR_SCHEDULES)
+        for name, lo in (("iterations", 1), ("episodes", 1), ("every", 1),
                          ("batch_size", 1), ("seed", 0), ("eval_episodes", 1)):
             check_int(own, name, getattr(self, name), lo)
         if not (isinstance(self.betas, list) and self.betas
@@ -119,12 +136,22 @@ class DistillArgs:
                 raise ValueError(f"{own}.{name} = {value!r}: must be a number > 0")
         if not self.learning_rate > 0:
             raise ValueError(f"{own}.learning_rate = {self.learning_rate!r}: must be > 0")
+        if not isinstance(self.prior_rows, list) or not all(
+                isinstance(p, str) and p for p in self.prior_rows):
+            raise ValueError(f"{own}.prior_rows = {self.prior_rows!r}: must be a list of "
+                             "folders or .npz files")
         if not isinstance(self.mix, list) or not all(isinstance(m, dict) for m in self.mix):
             raise ValueError(f"{own}.mix = {self.mix!r}: must be a list of EnvConfig override "
                              "dicts")
 
     def beta(self, iteration: int) -> float:
         return float(self.betas[min(iteration, len(self.betas) - 1)])
+
+    def updates_at(self, iteration: int) -> int:
+        """The fit's updates at ``iteration`` (the list's last value after the list)."""
+        if not isinstance(self.updates, list):
+            return int(self.updates)
+        return int(self.updates[min(iteration, len(self.updates) - 1)])
 
     def train_args(self):
         """The student's :class:`TrainArgs` (validated there), its output folder this job's."""
@@ -164,7 +191,7 @@ def parse_args(argv=None, prog: str | None = None) -> DistillArgs:
         if f.type == "bool":
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
                                 help=doc)
-        elif f.type in ("list", "dict"):
+        elif f.type in ("list", "dict", "int | list"):
             parser.add_argument(flag, type=json.loads, default=None, help=f"{doc} (JSON)")
         else:
             kind = {"int": int, "float": float}.get(f.type, str)
@@ -188,6 +215,42 @@ def parse_args(argv=None, prog: str | None = None) -> DistillArgs:
         return args
     except ValueError as exc:  # a bad value: say which and what is allowed
         parser.error(f"distill arguments: {exc}")
+
+
+def prior_files(entries: list) -> list[Path]:
+    """The .npz files ``DistillArgs.prior_rows`` names, in order (a job folder's own
+    ``data/iter_*.npz`` sorted by iteration); a missing or empty entry is named."""
+    files = []
+    for entry in entries:
+        path = Path(entry)
+        if path.is_dir():
+            found = sorted((path / "data").glob("iter_*.npz"))
+            if not found:
+                raise ValueError(f"DistillArgs.prior_rows: {entry!r} holds no data/iter_*.npz "
+                                 "(not the folder of a distill job?)")
+            files += found
+        elif path.is_file() and path.suffix == ".npz":
+            files.append(path)
+        else:
+            raise ValueError(f"DistillArgs.prior_rows: {entry!r} is neither a folder nor an "
+                             ".npz file")
+    return files
+
+
+def load_prior(entries: list, width: int) -> tuple[list, list]:
+    """The rows of ``prior_rows``: lists of ``(M, width)`` observations and ``(M, 3)``
+    actions, checked against the student's observation width."""
+    xs, ys = [], []
+    for path in prior_files(entries):
+        with np.load(path) as data:
+            x, y = data["obs"], data["actions"]
+        if x.ndim != 2 or x.shape[1] != width or y.shape != (len(x), 3):
+            raise ValueError(f"DistillArgs.prior_rows: {str(path)!r} holds observations of "
+                             f"shape {x.shape} and actions {y.shape}; the student observes "
+                             f"{width} features (its n_neighbors must be the rows')")
+        xs.append(x)
+        ys.append(y)
+    return xs, ys
 
 
 def _teacher(args: DistillArgs):
@@ -286,8 +349,16 @@ def main(argv=None, prog: str | None = None) -> int:
     rows = _read_csv(out / "eval.csv")
     rows = [r for r in rows if int(r["iteration"]) <= done]
     _write_csv(out / "eval.csv", rows)
+    from dwenv.core.observation import obs_dim
+
+    try:
+        xs, ys = load_prior(args.prior_rows, obs_dim(config))
+    except ValueError as exc:
+        raise SystemExit(f"distill: {exc}") from None
+    prior = sum(len(x) for x in xs)
     data = [np.load(out / "data" / f"iter_{i:03d}.npz") for i in range(done + 1)]
-    xs, ys = [d["obs"] for d in data], [d["actions"] for d in data]
+    xs += [d["obs"] for d in data]
+    ys += [d["actions"] for d in data]
     teacher = _teacher(args)
     bar = tqdm(total=args.iterations, initial=done + 1, desc="dagger",
                disable=not args.progress)
@@ -314,16 +385,19 @@ def main(argv=None, prog: str | None = None) -> int:
         np.savez(out / "data" / f"iter_{it:03d}.npz", obs=x, actions=y)
         xs.append(x)
         ys.append(y)
-        if model is None:
+        if model is None:  # input scaling from this job's first rows, as without priors
             model = _new_student(args, train, config, x)
         rows_x = np.concatenate(xs)
         weights = None if args.contact_weight == 1 else contact_weights(
             rows_x, config.n_neighbors, args.contact_radius, args.contact_weight)
-        loss = fit_actor(model.policy, rows_x, np.concatenate(ys), args.updates,
+        loss = fit_actor(model.policy, rows_x, np.concatenate(ys), args.updates_at(it),
+                         schedule=args.lr_schedule,
                          seed=args.seed + it, batch_size=args.batch_size,
                          learning_rate=args.learning_rate, weights=weights)
         model.save(out / "checkpoints" / f"iter_{it:03d}.zip")
-        row = {"iteration": it, "beta": beta, "rows": sum(len(v) for v in xs),
+        row = {"iteration": it, "beta": beta, "updates": args.updates_at(it),
+               "rows": sum(len(v) for v in xs) - prior,
+               "prior_rows": prior,
                "loss": loss, "student_collect_success": (float(np.mean(outcomes))
                                                          if outcomes else float("nan")),
                **_evaluate(model, config, args), "seconds": time.time() - start}
@@ -349,7 +423,8 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
     if not rows:
         return
     with path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        names = list(dict.fromkeys(k for row in rows for k in row))  # an older job's
+        writer = csv.DictWriter(fh, fieldnames=names, restval="")  # rows lack new columns
         writer.writeheader()
         writer.writerows(rows)
 
