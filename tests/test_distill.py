@@ -367,3 +367,55 @@ def test_updates_per_iteration_and_a_cosine_learning_rate(tmp_path):
         DistillArgs(updates=[30, 0])
     with pytest.raises(ValueError, match="DistillArgs.lr_schedule = 'step'"):
         DistillArgs(lr_schedule="step")
+
+
+def test_neighbor_sets_read_every_slot_alike(tmp_path):
+    """extractor sets: the features do not depend on the order of the neighbour slots,
+    nor on what an invalid slot holds; a sets student is saved and flown as any model."""
+    import gymnasium as gym
+
+    from dwenv.extractors import NeighborSets
+
+    torch.manual_seed(0)
+    space = gym.spaces.Box(-np.inf, np.inf, (12 + 3 * 8,), np.float32)
+    net = NeighborSets(space, n_neighbors=3, width=8)
+    obs = torch.randn(5, 12 + 24)
+    slots = obs[:, 12:].reshape(5, 3, 8)
+    slots[..., 7] = torch.tensor([1.0, 1.0, 0.0])  # the third slot is empty
+    obs = torch.cat([obs[:, :12], slots.reshape(5, 24)], dim=1)
+    perm = torch.cat([obs[:, :12], slots[:, [1, 0, 2]].reshape(5, 24)], dim=1)
+    junk = obs.clone()
+    junk[:, 12 + 16:12 + 23] = 99.0  # the empty slot's features, not its flag
+    f = net(obs)
+    assert f.shape == (5, 12 + 16)
+    torch.testing.assert_close(net(perm), f)
+    torch.testing.assert_close(net(junk), f)
+    assert not torch.equal(net(obs * 1.1), f)
+    with pytest.raises(ValueError, match="an observation of 36 features is not 12 own"):
+        NeighborSets(space, n_neighbors=2)
+    torch.set_num_threads(1)
+    assert main(_job(tmp_path / "sets", 1, **{"--extractor": "sets", "--set-width": "8"})) == 0
+    policy = SB3Policy(str(tmp_path / "sets" / "final.zip"))
+    extractor = policy.model.policy.features_extractor
+    assert isinstance(extractor, NeighborSets) and float(extractor.std.min()) > 0
+    config = EnvConfig(**SWAP, n_neighbors=3)
+    state = engine.reset(config, [np.random.default_rng(0)])
+    policy.reset(config, state)
+    assert np.isfinite(policy.act(config, state)).all()
+    with pytest.raises(ValueError, match="DistillArgs.extractor = 'gnn'"):
+        DistillArgs(extractor="gnn")
+
+
+def test_an_offline_fit_flies_nothing(tmp_path):
+    """episodes 0: each iteration refits the prior rows only."""
+    torch.set_num_threads(1)
+    assert main(_job(tmp_path / "first", 1)) == 0
+    assert main(_job(tmp_path / "offline", 1, **{
+        "--episodes": "0", "--prior-rows": json.dumps([str(tmp_path / "first")])})) == 0
+    row = _read_csv_rows(tmp_path / "offline" / "eval.csv")[0]
+    assert row["rows"] == "0" and row["student_collect_success"] == "nan"
+    assert int(row["prior_rows"]) == len(np.load(tmp_path / "first" / "data" /
+                                                 "iter_000.npz")["obs"])
+    assert len(np.load(tmp_path / "offline" / "data" / "iter_000.npz")["obs"]) == 0
+    with pytest.raises(ValueError, match="episodes = 0 needs prior_rows"):
+        DistillArgs(episodes=0)

@@ -31,6 +31,7 @@ import numpy as np
 from dwenv.validation import check_choice, check_int
 
 ACTIVATIONS = ("relu", "tanh")
+EXTRACTORS = ("mlp", "sets")
 LR_SCHEDULES = ("constant", "cosine")
 
 
@@ -54,6 +55,12 @@ class DistillArgs:
     activation: str = "relu"
     """its hidden activation: relu or tanh (SB3's default); relu fitted the teacher with
     a third less error at the same size"""
+    extractor: str = "mlp"
+    """how the network reads the observation: mlp (the flat vector into net_arch) or
+    sets (dwenv.extractors.NeighborSets: one shared encoder per neighbour slot, pooled
+    by sum and max, then net_arch; the same weights for every neighbour)"""
+    set_width: int = 128
+    """the sets encoder's width (its two layers and each pooled vector)"""
     standardize: bool = True
     """standardise the observation with the first iteration's mean and std
     (dwenv.extractors.Standardize)"""
@@ -74,7 +81,8 @@ class DistillArgs:
     iterations: int = 12
     """DAgger iterations (each: collect, refit, save, evaluate)"""
     episodes: int = 40
-    """episodes flown per iteration"""
+    """episodes flown per iteration; 0: none, each iteration refits the rows already
+    there (prior_rows): an offline fit of earlier jobs' rows"""
     betas: list = field(default_factory=lambda: [1.0, 0.5, 0.25, 0.0])
     """probability that the teacher flies an episode, per iteration; after the list,
     its last value"""
@@ -114,7 +122,7 @@ class DistillArgs:
             raise ValueError(f"{own}.updates = {self.updates!r}: must be an integer >= 1 or a "
                              "non-empty list of them")
         check_choice(own, "lr_schedule", self.lr_schedule, LR_SCHEDULES)
-        for name, lo in (("iterations", 1), ("episodes", 1), ("every", 1),
+        for name, lo in (("iterations", 1), ("episodes", 0), ("every", 1),
                          ("batch_size", 1), ("seed", 0), ("eval_episodes", 1)):
             check_int(own, name, getattr(self, name), lo)
         if not (isinstance(self.betas, list) and self.betas
@@ -126,6 +134,8 @@ class DistillArgs:
                              "flies the first iteration, whose rows set the student's input "
                              "scaling), unless init_from gives the student")
         check_choice(own, "activation", self.activation, ACTIVATIONS)
+        check_choice(own, "extractor", self.extractor, EXTRACTORS)
+        check_int(own, "set_width", self.set_width, 1)
         if not all(isinstance(h, int) and h >= 1 for h in self.net_arch) or not self.net_arch:
             raise ValueError(f"{own}.net_arch = {self.net_arch!r}: must be a non-empty list of "
                              "layer widths >= 1")
@@ -140,6 +150,9 @@ class DistillArgs:
                 isinstance(p, str) and p for p in self.prior_rows):
             raise ValueError(f"{own}.prior_rows = {self.prior_rows!r}: must be a list of "
                              "folders or .npz files")
+        if self.episodes == 0 and not self.prior_rows:
+            raise ValueError(f"{own}.episodes = 0 needs prior_rows (with no episodes flown, "
+                             "the fit has only earlier jobs' rows)")
         if not isinstance(self.mix, list) or not all(isinstance(m, dict) for m in self.mix):
             raise ValueError(f"{own}.mix = {self.mix!r}: must be a list of EnvConfig override "
                              "dicts")
@@ -269,12 +282,18 @@ def _new_student(args: DistillArgs, train, config, obs: np.ndarray):
 
     kwargs = {"net_arch": list(args.net_arch), "log_std_init": train.log_std_init,
               "activation_fn": {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[args.activation]}
-    if args.standardize:
+    scaling = dict(zip(("mean", "std"), standardizer(obs), strict=True)) \
+        if args.standardize else {}
+    if args.extractor == "sets":
+        from dwenv.extractors import NeighborSets
+
+        kwargs.update(features_extractor_class=NeighborSets, features_extractor_kwargs={
+            "n_neighbors": config.n_neighbors, "width": args.set_width, **scaling})
+    elif args.standardize:
         from dwenv.extractors import Standardize
 
-        mean, std = standardizer(obs)
         kwargs.update(features_extractor_class=Standardize,
-                      features_extractor_kwargs={"mean": mean, "std": std})
+                      features_extractor_kwargs=scaling)
     venv = DownwashVecEnv(config, n_envs=1)
     return PPO("MlpPolicy", venv, seed=train.seed, device="cpu", verbose=0,
                policy_kwargs=kwargs)
@@ -380,14 +399,17 @@ def main(argv=None, prog: str | None = None) -> int:
                                 beta, every=args.every, obs_config=sees)
             got.append((x, y))
             outcomes += won
-        x = np.concatenate([g[0] for g in got])
-        y = np.concatenate([g[1] for g in got])
+        width = obs_dim(config)
+        x = np.concatenate([g[0] for g in got] or [np.zeros((0, width), np.float32)])
+        y = np.concatenate([g[1] for g in got] or [np.zeros((0, 3), np.float32)])
         np.savez(out / "data" / f"iter_{it:03d}.npz", obs=x, actions=y)
         xs.append(x)
         ys.append(y)
-        if model is None:  # input scaling from this job's first rows, as without priors
-            model = _new_student(args, train, config, x)
         rows_x = np.concatenate(xs)
+        if not len(rows_x):
+            raise SystemExit("distill: no rows to fit (episodes 0 and no prior_rows)")
+        if model is None:  # input scaling from the first fit's rows (prior ones included)
+            model = _new_student(args, train, config, rows_x)
         weights = None if args.contact_weight == 1 else contact_weights(
             rows_x, config.n_neighbors, args.contact_radius, args.contact_weight)
         loss = fit_actor(model.policy, rows_x, np.concatenate(ys), args.updates_at(it),

@@ -24,3 +24,51 @@ class Standardize(BaseFeaturesExtractor):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return (obs - self.mean) / self.std
+
+
+class NeighborSets(BaseFeaturesExtractor):
+    """A permutation-invariant reading of the neighbour block (Deep Sets style).
+
+    The observation is the own block (12 features) then ``n_neighbors`` slots of 8
+    (``dwenv.core.observation``, ``valid`` last). Each valid slot goes, with the own
+    block, through one shared encoder (two ReLU layers of ``width``); the encodings are
+    pooled by their sum and their elementwise max over the valid slots (0 where none is
+    valid), and the features are ``[own, sum, max]`` (``12 + 2 width``), which the policy's
+    ``net_arch`` layers read. Every neighbour is read by the same weights, so what is
+    learned about one slot holds for all, whatever their order or number. With ``mean``
+    and ``std`` the input is standardised first, as :class:`Standardize` does; the
+    ``valid`` flags are read before it.
+    """
+
+    def __init__(self, observation_space, n_neighbors: int, width: int = 128, mean=None,
+                 std=None):
+        dim = observation_space.shape[0]
+        own = dim - 8 * n_neighbors
+        if n_neighbors < 1 or own != 12:
+            raise ValueError(f"NeighborSets: an observation of {dim} features is not 12 own "
+                             f"features and {n_neighbors} neighbour slots of 8 (n_neighbors "
+                             "must be the observation's, >= 1)")
+        if width < 1:
+            raise ValueError(f"NeighborSets: width = {width!r}: must be >= 1")
+        super().__init__(observation_space, 12 + 2 * width)
+        self.n_neighbors = n_neighbors
+        if (mean is None) != (std is None) or (mean is not None and not
+                                               (len(mean) == len(std) == dim)):
+            raise ValueError(f"NeighborSets: mean and std must both be given, with one entry "
+                             f"per feature ({dim}), or neither")
+        mean = [0.0] * dim if mean is None else mean
+        std = [1.0] * dim if std is None else std
+        self.register_buffer("mean", torch.tensor(mean, dtype=torch.float32))
+        self.register_buffer("std", torch.tensor(std, dtype=torch.float32))
+        self.encoder = torch.nn.Sequential(torch.nn.Linear(12 + 8, width), torch.nn.ReLU(),
+                                           torch.nn.Linear(width, width), torch.nn.ReLU())
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        k = self.n_neighbors
+        valid = obs[:, 12:].reshape(-1, k, 8)[..., 7:8] > 0.5  # (B, K, 1)
+        x = (obs - self.mean) / self.std
+        own = x[:, :12]
+        slots = x[:, 12:].reshape(-1, k, 8)
+        h = self.encoder(torch.cat([own[:, None, :].expand(-1, k, -1), slots], dim=-1))
+        h = h * valid  # an empty slot adds 0 to the sum and, as h >= 0 (ReLU), to the max
+        return torch.cat([own, h.sum(dim=1), h.amax(dim=1)], dim=-1)
