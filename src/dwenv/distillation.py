@@ -67,9 +67,9 @@ class DistillArgs:
     init_from: str = ""
     """start the student from this SB3 model (a committed name, e.g.
     distilled_orca_jet_fade, or a .zip such as an earlier job's checkpoint): its layers,
-    activation, input scaling and weights, in place of net_arch, activation and
-    standardize; the first iteration may then be the student's (betas[0] < 1). "" for a
-    new network"""
+    activation, extractor, input scaling and weights, in place of net_arch, activation,
+    extractor, set_width and standardize; the first iteration may then be the student's
+    (betas[0] < 1). "" for a new network"""
     prior_rows: list = field(default_factory=list)
     """earlier jobs' rows that join every fit of this one: each entry an output folder of
     a distill job (its data/iter_*.npz) or one such .npz file, in the student's
