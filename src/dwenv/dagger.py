@@ -144,7 +144,7 @@ def fit_actor(policy, obs: np.ndarray, actions: np.ndarray, updates: int, seed: 
     ``weights`` (one per row, >= 0, not all 0): rows are drawn with these relative
     probabilities (e.g. :func:`contact_weights`) instead of uniformly. ``schedule``:
     ``"constant"`` keeps ``learning_rate``; ``"cosine"`` lowers it from ``learning_rate``
-    to 0 over the ``updates`` (half a cosine period, stepped after each update).
+    towards 0 over the ``updates`` (update ``t`` at :func:`learning_rate_at` ``(t, ...)``).
 
     Returns the mean squared error over the last tenth of the updates (of the rows drawn).
     """

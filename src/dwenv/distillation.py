@@ -62,8 +62,9 @@ class DistillArgs:
     set_width: int = 128
     """the sets encoder's width (its two layers and each pooled vector)"""
     standardize: bool = True
-    """standardise the observation with the first iteration's mean and std
-    (dwenv.extractors.Standardize)"""
+    """standardise the observation with the mean and std of the first fit's rows (the
+    first iteration's, with any prior_rows; dwenv.extractors.Standardize, or inside
+    NeighborSets)"""
     init_from: str = ""
     """start the student from this SB3 model (a committed name, e.g.
     distilled_orca_jet_fade, or a .zip such as an earlier job's checkpoint): its layers,
