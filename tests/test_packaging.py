@@ -47,7 +47,8 @@ def test_sb3_module_without_sb3_names_the_extra(monkeypatch):
 def test_committed_models_resolve_by_name_and_bad_names_list_them(tmp_path):
     from dwenv.models import MODELS_DIR, available, resolve
 
-    assert available() == ["distilled_orca_jet_fade", "distilled_sets", "ppo_paper4",
+    assert available() == ["distilled_orca_jet_fade", "distilled_sets",
+                           "distilled_sets_handover", "ppo_paper4",
                            "residual_orca_jet_fade",
                            "residual_orca_jet_sphere",
                            "residual_orca_sphere"]

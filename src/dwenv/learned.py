@@ -7,6 +7,7 @@ import json
 import numpy as np
 
 from dwenv.core.observation import NEIGHBOR_FEATURES, SELF_FEATURES, observe
+from dwenv.handover import HandoverSpec, blend
 from dwenv.residual import ResidualSpec, augment, combine
 from dwenv.shapes import Shape
 from dwenv.validation import check_int
@@ -47,6 +48,14 @@ def residual_spec(args: dict | None) -> ResidualSpec | None:
     return ResidualSpec(args["residual_base"], args.get("residual_scale", 0.5), shape,
                         rule=args.get("residual_rule", "paper"),
                         goal_fade=args.get("residual_goal_fade", 0.0))
+
+
+def handover_spec(args: dict | None) -> HandoverSpec | None:
+    """The planner a model hands its final approach to (:mod:`dwenv.handover`): the
+    ``"handover"`` entry of its training arguments; ``None`` where there is none."""
+    if not args or not args.get("handover"):
+        return None
+    return HandoverSpec.from_dict(args["handover"])
 
 
 OBSERVATION_FIELDS = ("n_neighbors", "neighbor_metric")
@@ -96,11 +105,15 @@ class SB3Policy:
             as it was trained to; it must be a multiple of the config's. For a path,
             taken from the training arguments (1 where they do not say); for a model
             object, ``None`` acts at the config's rate.
+        handover: The planner that lands the UAVs (:mod:`dwenv.handover`): within its
+            radius of the goal the model's action fades into the planner's. For a path it
+            defaults to the ``"handover"`` entry of the training arguments (none where
+            they have none).
     """
 
     def __init__(self, model, deterministic: bool = True,
                  residual: ResidualSpec | None = None, observation: dict | None = None,
-                 action_repeat: int | None = None):
+                 action_repeat: int | None = None, handover: HandoverSpec | None = None):
         import torch
 
         # One thread: a small MLP's inference is faster so on 2-vCPU machines, and
@@ -121,6 +134,8 @@ class SB3Policy:
                 observation = observation_options(args)
             if action_repeat is None:
                 action_repeat = trained_action_repeat(args)
+            if handover is None:
+                handover = handover_spec(args)
             model = PPO.load(path, device="cpu")
         unknown = set(observation or {}) - set(OBSERVATION_FIELDS)
         if unknown:
@@ -141,17 +156,25 @@ class SB3Policy:
         self.deterministic = deterministic
         self.residual = residual
         self._base = residual.make_base() if residual is not None else None
-        self._for = (None, None, None)  # (env config, model's config, planner's config)
+        if handover is not None and not isinstance(handover, HandoverSpec):
+            raise ValueError(f"SB3Policy handover = {handover!r}: must be a "
+                             "dwenv.handover.HandoverSpec or None")
+        self.handover = handover
+        self._lander = handover.make_base() if handover is not None else None
+        # (env config, model's config, residual planner's config, handover planner's config)
+        self._for = (None, None, None, None)
 
     def _configs(self, config):
-        """``(what the model observes with, what its planner flies with)`` for ``config``:
-        the training settings laid over it, computed once per config."""
+        """``(what the model observes with, what its residual's planner flies with, what
+        its handover's planner flies with)`` for ``config``: the training settings laid
+        over it, computed once per config."""
         if self._for[0] is not config:
             same = all(getattr(config, k) == v for k, v in self.observation.items())
             obs = config if same else config.replace(**self.observation)
             base = self.residual.base_config(config) if self.residual is not None else None
-            self._for = (config, obs, base)
-        return self._for[1], self._for[2]
+            land = self.handover.base_config(config) if self.handover is not None else None
+            self._for = (config, obs, base, land)
+        return self._for[1:]
 
     def _actor_dim(self) -> int:
         """Features the actor reads: all of them, or, with a centralised critic
@@ -174,6 +197,8 @@ class SB3Policy:
         self._held = None
         if self._base is not None:
             self._base.reset(self._configs(config)[1], state)
+        if self._lander is not None:
+            self._lander.reset(self._configs(config)[2], state)
 
     def act(self, config, state) -> np.ndarray:
         """Normalised actions; between the model's decisions (episodes whose control
@@ -189,7 +214,7 @@ class SB3Policy:
         return fresh
 
     def _decide(self, config, state) -> np.ndarray:
-        obs_config, base_config = self._configs(config)
+        obs_config, base_config, land_config = self._configs(config)
         obs = observe(obs_config, state)
         base = None
         if self._base is not None:
@@ -203,5 +228,9 @@ class SB3Policy:
         act, _ = self.model.predict(obs.reshape(b * n, d), deterministic=self.deterministic)
         act = np.asarray(act, dtype=np.float64).reshape(b, n, 3)
         if base is not None:
-            return combine(base, act, self.residual.scale, self.residual.weight(state))
-        return np.clip(act, -1.0, 1.0)
+            act = combine(base, act, self.residual.scale, self.residual.weight(state))
+        else:
+            act = np.clip(act, -1.0, 1.0)
+        if self._lander is not None:
+            act = blend(act, self._lander.act(land_config, state), self.handover.weight(state))
+        return act

@@ -69,17 +69,29 @@ class ResidualSpec:
         ``None`` (all of it) without a fade."""
         if not self.goal_fade:
             return None
-        return np.minimum(1.0, state.dist / self.goal_fade)
+        return goal_weight(state.dist, self.goal_fade)
 
     def make_base(self) -> Policy:
         return make_policy(self.base, rule=self.rule)
 
     def base_config(self, config):
         """``config`` with the planner's interaction shape (``config`` itself if it has it)."""
-        if self.base_shape is None or config.interaction == self.base_shape:
-            return config
-        s = self.base_shape
-        return config.replace(shape=s.kind, r_alpha=s.r_alpha, h_alpha=s.h_alpha)
+        return with_shape(config, self.base_shape)
+
+
+def goal_weight(dist: np.ndarray, radius: float) -> np.ndarray:
+    """``min(1, dist / radius)``: 1 from ``radius`` out, falling linearly to 0 at the goal.
+    The share of a residual's correction (``goal_fade``) and of a handover's own action
+    (:mod:`dwenv.handover`) a UAV flies at distance ``dist`` (m) from its goal."""
+    return np.minimum(1.0, dist / radius)
+
+
+def with_shape(config, shape: Shape | None):
+    """``config`` with the interaction shape a planner flies with (``config`` itself when
+    ``shape`` is ``None`` or already its own)."""
+    if shape is None or config.interaction == shape:
+        return config
+    return config.replace(shape=shape.kind, r_alpha=shape.r_alpha, h_alpha=shape.h_alpha)
 
 
 def augment(obs: np.ndarray, base_action: np.ndarray) -> np.ndarray:

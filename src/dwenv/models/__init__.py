@@ -5,8 +5,9 @@
     SB3Policy("residual_orca_jet_sphere")
 
 Each model is ``<name>.zip`` (the SB3 PPO), ``<name>.json`` (its training arguments:
-the residual's planner and shape, the observation) and ``<name>_eval.csv`` (its
-held-out learning curve); README.md beside them gives their figures.
+the residual's planner and shape, a handover's planner, the observation) and
+``<name>_eval.csv`` (its held-out learning curve); README.md beside them gives their
+figures.
 """
 
 from __future__ import annotations

@@ -1,0 +1,138 @@
+"""Handover: a learned policy whose final approach a scripted planner flies."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dwenv import EnvConfig
+from dwenv.core import engine
+from dwenv.handover import HandoverSpec, blend
+from dwenv.policy import make_policy
+from dwenv.shapes import Shape
+
+SMALL = dict(scenario="random", scenario_params=dict(n=4, size=(2.0, 2.0, 1.0)), max_time=1.0)
+
+
+def test_spec_validation_names_the_bad_value():
+    with pytest.raises(ValueError, match="HandoverSpec.base = 'magic'"):
+        HandoverSpec("magic")
+    for bad in (0.0, -0.1, float("nan"), float("inf"), True, "0.3"):
+        with pytest.raises(ValueError, match=r"HandoverSpec.radius = .*: must be a distance > 0"):
+            HandoverSpec("orca", bad)
+    with pytest.raises(ValueError, match="HandoverSpec.rule = 'fast'"):
+        HandoverSpec("orca", 0.3, "fast")
+    with pytest.raises(ValueError, match="HandoverSpec.base_shape"):
+        HandoverSpec("orca", 0.3, "paper", {"kind": "sphere"})
+
+
+def test_dict_form_round_trips_and_refuses_unknown_keys():
+    spec = HandoverSpec("orca_jet", 0.3, "paper", Shape("sphere", 0.5))
+    assert HandoverSpec.from_dict(spec.to_dict()) == spec
+    assert HandoverSpec.from_dict({"base": "orca"}) == HandoverSpec("orca")
+    assert HandoverSpec.from_dict({"shape": None}).base_shape is None
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['fade'\]"):
+        HandoverSpec.from_dict({"fade": 0.3})
+    with pytest.raises(ValueError, match=r"handover.shape = \{'radius': 0.5\}"):
+        HandoverSpec.from_dict({"shape": {"radius": 0.5}})
+    with pytest.raises(ValueError, match="Shape.r_alpha"):
+        HandoverSpec.from_dict({"shape": {"kind": "sphere", "r_alpha": -1.0}})
+    with pytest.raises(ValueError, match="handover = 0.3: must be a dict"):
+        HandoverSpec.from_dict(0.3)
+
+
+def test_blend_is_the_model_far_out_and_the_planner_at_the_goal():
+    own = np.array([[[0.8, 0.0, -0.4], [0.8, 0.0, -0.4], [0.8, 0.0, -0.4]]])
+    planner = np.array([[[0.0, 0.6, 0.2], [0.0, 0.6, 0.2], [0.0, 0.6, 0.2]]])
+    out = blend(own, planner, np.array([[1.0, 0.0, 0.25]]))
+    np.testing.assert_array_equal(out[0, 0], own[0, 0])
+    np.testing.assert_array_equal(out[0, 1], planner[0, 1])
+    np.testing.assert_allclose(out[0, 2], [0.2, 0.45, 0.05])
+    assert np.abs(blend(np.full((1, 1, 3), 3.0), np.ones((1, 1, 3)), np.ones((1, 1)))).max() == 1
+
+
+def test_weight_is_the_goal_distance_over_the_radius_capped_at_one():
+    cfg = EnvConfig(**SMALL)
+    state = engine.reset(cfg, [np.random.default_rng(3)])
+    w = HandoverSpec("orca", 0.3).weight(state)
+    np.testing.assert_array_equal(w, np.minimum(1.0, state.dist / 0.3))
+    assert ((w >= 0) & (w <= 1)).all()
+
+
+class Constant:
+    """Stands in for an SB3 model whose mean action is a constant."""
+
+    def __init__(self, dim, value):
+        import gymnasium as gym
+
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim,), np.float32)
+        self.value = np.asarray(value, dtype=np.float32)
+
+    def predict(self, obs, deterministic=True):
+        return np.tile(self.value, (obs.shape[0], 1)), None
+
+
+def test_sb3_policy_hands_over_inside_the_radius_only():
+    pytest.importorskip("stable_baselines3")
+    from dwenv.core.observation import obs_dim
+    from dwenv.learned import SB3Policy
+
+    cfg = EnvConfig(**SMALL)
+    state = engine.reset(cfg, [np.random.default_rng(3)])
+    radius = 0.3
+    assert (state.dist[0, 2:] > radius).all()  # UAVs 2 and 3 fly the model's action
+    state.goal[0, 0] = state.uav.pos[0, 0]  # UAV 0 at its goal: the planner's alone
+    state.goal[0, 1] = state.uav.pos[0, 1] + [0.15, 0.0, 0.0]  # UAV 1 halfway in
+    state.dist[...] = np.linalg.norm(state.goal - state.uav.pos, axis=-1)
+    spec = HandoverSpec("orca", radius, "vehicle", Shape("sphere", 0.5))
+    policy = SB3Policy(Constant(obs_dim(cfg), [0.5, -0.5, 0.1]), handover=spec)
+    policy.reset(cfg, state)
+    got = policy.act(cfg, state)
+    planner = make_policy("orca", rule="vehicle")
+    pcfg = cfg.replace(r_alpha=0.5)
+    planner.reset(pcfg, state)
+    want = planner.act(pcfg, state)
+    w = np.minimum(1.0, state.dist / radius)
+    np.testing.assert_allclose(w[0], [0.0, 0.5, 1.0, 1.0])
+    for i in range(4):
+        if w[0, i] == 1:
+            np.testing.assert_allclose(got[0, i], [0.5, -0.5, 0.1], rtol=1e-6)
+        elif w[0, i] == 0:
+            np.testing.assert_array_equal(got[0, i], want[0, i])
+        else:
+            np.testing.assert_allclose(got[0, i], w[0, i] * np.array([0.5, -0.5, 0.1])
+                                       + (1 - w[0, i]) * want[0, i], rtol=1e-6)
+    with pytest.raises(ValueError, match="SB3Policy handover = 0.3"):
+        SB3Policy(Constant(obs_dim(cfg), [0, 0, 0]), handover=0.3)
+
+
+def test_saved_handover_is_read_from_the_training_arguments():
+    from dwenv.learned import handover_spec
+
+    assert handover_spec({"scenario": "paper"}) is None
+    assert handover_spec(None) is None
+    spec = handover_spec({"scenario": "paper", "handover": {"base": "orca_jet", "radius": 0.3}})
+    assert spec == HandoverSpec("orca_jet", 0.3)
+
+
+def test_committed_handover_model_is_distilled_sets_with_a_handover():
+    """The same weights as distilled_sets, landed by its teacher's planner within 0.3 m."""
+    pytest.importorskip("stable_baselines3")
+    from dwenv.learned import SB3Policy
+    from dwenv.models import resolve
+
+    assert resolve("distilled_sets_handover").read_bytes() == \
+        resolve("distilled_sets").read_bytes()
+    hand, plain = SB3Policy("distilled_sets_handover"), SB3Policy("distilled_sets")
+    assert plain.handover is None and plain.residual is None and hand.residual is None
+    assert hand.handover == HandoverSpec("orca_jet", 0.3, "paper", Shape("sphere", 0.5))
+    # away from every goal the two fly the same actions, bit for bit
+    cfg = EnvConfig(scenario="paper")
+    state = engine.reset(cfg, [np.random.default_rng(300000)])
+    far = state.dist[0] > 0.3
+    assert far.sum() >= 5
+    for p in (hand, plain):
+        p.reset(cfg, state)
+    a, b = hand.act(cfg, state), plain.act(cfg, state)
+    np.testing.assert_array_equal(a[0, far], b[0, far])
+    assert not np.array_equal(a[0, ~far], b[0, ~far])
