@@ -136,3 +136,23 @@ def test_committed_handover_model_is_distilled_sets_with_a_handover():
     a, b = hand.act(cfg, state), plain.act(cfg, state)
     np.testing.assert_array_equal(a[0, far], b[0, far])
     assert not np.array_equal(a[0, ~far], b[0, ~far])
+
+
+def test_handover_flight_is_the_same_alone_or_batched_and_repeats():
+    """Each episode's floats do not depend on the episodes flown beside it, and the same
+    seeds give the same records."""
+    pytest.importorskip("stable_baselines3")
+    from dwenv.evaluation import evaluate
+    from dwenv.learned import SB3Policy
+
+    cfg = EnvConfig(scenario="paper", scenario_params={"n_hover": 3, "n_travel": 3},
+                    max_time=1.5)
+    one = evaluate(SB3Policy("distilled_sets_handover"), cfg, 3, 11, batch_size=1,
+                   progress=False).records
+    three = evaluate(SB3Policy("distilled_sets_handover"), cfg, 3, 11, batch_size=3,
+                     progress=False).records
+    again = evaluate(SB3Policy("distilled_sets_handover"), cfg, 3, 11, batch_size=3,
+                     progress=False).records
+    assert one == three == again
+    plain = evaluate(SB3Policy("distilled_sets"), cfg, 3, 11, progress=False).records
+    assert [r["path_length"] for r in plain] != [r["path_length"] for r in three]
