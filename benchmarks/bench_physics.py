@@ -2,7 +2,12 @@
 
 Run: ``python benchmarks/bench_physics.py [--seconds S]``. One process, one thread.
 UAVs are spread at the paper's density (20 UAVs in a 2 m x 2 m x 1 m box, the box
-growing with N), downwash on, random commands. Every case runs under the measured
+growing with N), downwash on, each with a random command. Each case's scene is those
+UAVs after 0.5 s of flight on their commands (tilted and moving, about 0.4 m from their
+starts), and every timed step starts from that same scene: the scene stays at the
+stated density however long a case is timed (until the fourteenth session each timed
+step went on from the last, so a case's scene drifted apart with its timing: at
+(1, 100) 130 km across after 2 s of timing). Every case runs under the measured
 default (``"jet"``) and the pre-calibration ``"bounded"`` model, in the same run. From
 64 UAVs on the downwash kernel searches a column grid (``search="auto"``); those rows
 are also timed with the all-pairs search beside them (the same forces, bit for bit).
@@ -25,6 +30,7 @@ from dwenv.physics import DownwashParams, QuadrotorParams, UAVState, downwash_ef
 
 CASES = [(1, 20), (64, 20), (1024, 20), (1, 100), (1, 1000)]
 TARGET = 2_000_000  # agent-steps/s at (1024, 20), issue #2
+WARMUP_STEPS = 50  # 0.5 s of flight before a case's scene is timed
 # VMAS on CPU at 1024 envs x 20 agents, measured on this machine class (issue #2).
 VMAS_1024x20 = "30,000-100,000"
 
@@ -56,10 +62,14 @@ def _time_step(b, n, model, seconds, quad, all_pairs: bool):
         rng = np.random.default_rng(0)  # the same scenes for every model and search
         state = scene(b, n, rng)
         cmd = rng.uniform(-3, 3, size=state.pos.shape)
-        holder = {"s": state}
+        for _ in range(WARMUP_STEPS):  # tilted and moving, still at the scene's density
+            state, _ = step(state, cmd, 0.01, quad, dw)
 
-        def one_step(holder=holder, cmd=cmd, dw=dw):
-            holder["s"], _ = step(holder["s"], cmd, 0.01, quad, dw)
+        def one_step(s=state, cmd=cmd, dw=dw):
+            # a fresh copy each time: its rotations are computed inside the step, as they
+            # are in flight (a state caches them once computed)
+            step(UAVState(pos=s.pos, vel=s.vel, att=s.att, att_rate=s.att_rate), cmd, 0.01,
+                 quad, dw)
 
         per_step = time_it(one_step, seconds)
         thrust = np.full((b, n), quad.g)
