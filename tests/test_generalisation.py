@@ -35,6 +35,21 @@ def test_every_size_and_density_is_paired_on_the_same_episodes(tmp_path):
     assert again == rows
 
 
+def test_cli_writes_the_table_and_takes_no_progress(tmp_path, capsys):
+    from dwenv.cli import main
+
+    argv = ["generalise", "--policy", "orca", "--against", "nav", "--sizes", "4",
+            "--densities", "1.0", "--episodes", "2", "--set", "max_time=2", "--workers", "1",
+            "--out", str(tmp_path)]
+    assert main([*argv, "--no-progress", "--fresh"]) == 0
+    cap = capsys.readouterr()
+    assert "| 4 | 1 | nav |" in cap.out and "cells" not in cap.err
+    assert main(argv) == 0  # resumed, with its bars
+    assert "cells" in capsys.readouterr().err
+    rows = json.loads((tmp_path / "generalisation.json").read_text())["rows"]
+    assert [(r["n"], r["against"], r["episodes"]) for r in rows] == [(4, "nav", 2)]
+
+
 @pytest.mark.parametrize("kw, message", [
     ({"against": ("orca",)}, "holds the policy"),
     ({"sizes": (1,)}, "sizes"),

@@ -266,7 +266,8 @@ def cmd_generalise(args: argparse.Namespace) -> int:
                    cfg.overrides)
     if args.fresh:
         _drop_journal(out)
-    rows = gen.run(cfg, out, workers=_workers(args), address=args.address)
+    rows = gen.run(cfg, out, workers=_workers(args), address=args.address,
+                   progress=not args.no_progress)
     print(gen.format_table(rows))
     for path in gen.save(rows, cfg, out):
         print(f"wrote {path}")
@@ -614,6 +615,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_engine_args(p)
     p.add_argument("--out", default=None,
                    help="output folder (default: results/generalise_<policy>_<hash>)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_generalise)
 
     p = sub.add_parser("sweep", help="run a sweep spec (TOML) on Ray: configs x policies, "
