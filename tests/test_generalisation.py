@@ -50,8 +50,46 @@ def test_cli_writes_the_table_and_takes_no_progress(tmp_path, capsys):
     assert [(r["n"], r["against"], r["episodes"]) for r in rows] == [(4, "nav", 2)]
 
 
+def test_policy_overrides_fly_the_policy_alone_on_its_own_config(tmp_path, capsys):
+    """A planner against itself on another shape: the policy's cells carry its overrides,
+    the baseline's do not, and the same episodes are paired."""
+    from dwenv.cli import main
+
+    cfg = GeneralisationConfig(policy="orca", against=("orca",), sizes=(4,),
+                               densities=(1.0,), episodes=3, overrides={"max_time": 4.0},
+                               policy_overrides={"shape": "cylinder", "r_alpha": 0.4,
+                                                 "h_alpha": 2.4})
+    rows = run(cfg, tmp_path, workers=1, progress=False)
+    cells = [json.loads(line) for line in (tmp_path / "cells.jsonl").read_text().splitlines()]
+    shapes = sorted((c["config"]["shape"], c["config"]["r_alpha"]) for c in cells)
+    assert shapes == [("cylinder", 0.4), ("sphere", 0.45)]
+    assert all(c["config"]["max_time"] == 4.0 for c in cells)
+    mine, theirs = (next(c for c in cells if c["config"]["shape"] == k)
+                    for k in ("cylinder", "sphere"))
+    assert [e["seed"] for e in mine["records"]] == [e["seed"] for e in theirs["records"]]
+    (row,) = rows
+    assert row["policy"] == "orca (shape=cylinder, r_alpha=0.4, h_alpha=2.4)"
+    assert row["against"] == "orca"
+    assert row["success"] == mine["aggregates"]["success_rate"]
+    assert row["against_success"] == theirs["aggregates"]["success_rate"]
+    assert "policy_overrides" in json.loads(
+        (save(rows, cfg, tmp_path)[1]).read_text())
+    # the CLI's --policy-set builds the same config
+    out = tmp_path / "cli"
+    assert main(["generalise", "--policy", "orca", "--against", "orca", "--sizes", "4",
+                 "--densities", "1.0", "--episodes", "3", "--set", "max_time=4",
+                 "--policy-set", "shape=cylinder", "--policy-set", "r_alpha=0.4",
+                 "--policy-set", "h_alpha=2.4", "--workers", "1", "--no-progress",
+                 "--out", str(out)]) == 0
+    assert json.loads((out / "generalisation.json").read_text())["rows"] == json.loads(
+        json.dumps(rows))
+    capsys.readouterr()
+
+
 @pytest.mark.parametrize("kw, message", [
     ({"against": ("orca",)}, "holds the policy"),
+    ({"policy_overrides": {"r_alfa": 0.4}}, "r_alfa"),
+    ({"policy_overrides": [("r_alpha", 0.4)]}, "policy_overrides"),
     ({"sizes": (1,)}, "sizes"),
     ({"densities": (0.0,)}, "densities"),
     ({"episodes": 0}, "episodes"),

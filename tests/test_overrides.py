@@ -19,6 +19,10 @@ def test_parse_sets_nested_and_typed():
                    "quad": {"att_omega": 40}, "downwash": False, "reward": {"collision": -20}}
     with pytest.raises(ValueError, match=r"--set 'n_hover': expected KEY=VALUE"):
         parse_sets(["n_hover"])
+    with pytest.raises(ValueError, match=r"--policy-set 'n_hover': expected KEY=VALUE"):
+        parse_sets(["n_hover"], "--policy-set")
+    with pytest.raises(ValueError, match=r"--set 'quad.x=1': 'quad' already has the value 2"):
+        parse_sets(["quad=2", "quad.x=1"])
 
 
 def test_build_config_equals_the_python_door():

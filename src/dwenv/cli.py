@@ -256,14 +256,18 @@ def cmd_table1(args: argparse.Namespace) -> int:
 
 def cmd_generalise(args: argparse.Namespace) -> int:
     from dwenv.experiments import generalisation as gen
+    from dwenv.overrides import parse_sets
 
     cfg = gen.GeneralisationConfig(
         policy=args.policy, against=tuple(args.against), sizes=tuple(args.sizes),
         densities=tuple(args.densities), episodes=args.episodes, seed=args.seed,
-        planner_rule=args.planner_rule, overrides=_overrides(args))
-    out = _out_dir(args, "generalise", _policy_name(args.policy), cfg.policy, cfg.against,
-                   cfg.sizes, cfg.densities, cfg.episodes, cfg.seed, cfg.planner_rule,
-                   cfg.overrides)
+        planner_rule=args.planner_rule, overrides=_overrides(args),
+        policy_overrides=parse_sets(args.policy_set, "--policy-set"))
+    key = (cfg.policy, cfg.against, cfg.sizes, cfg.densities, cfg.episodes, cfg.seed,
+           cfg.planner_rule, cfg.overrides)
+    if cfg.policy_overrides:  # the folders of runs without them keep their names
+        key = (*key, cfg.policy_overrides)
+    out = _out_dir(args, "generalise", _policy_name(args.policy), *key)
     if args.fresh:
         _drop_journal(out)
     rows = gen.run(cfg, out, workers=_workers(args), address=args.address,
@@ -612,6 +616,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=300_000)
     p.add_argument("--planner-rule", choices=("vehicle", "paper"), default="vehicle")
     _add_override_args(p)
+    p.add_argument("--policy-set", action="append", metavar="KEY=VALUE",
+                   help="an EnvConfig override for the policy's episodes alone, laid over "
+                        "--set (its own shape: --policy-set shape=cylinder --policy-set "
+                        "r_alpha=0.4); repeatable; the baselines fly without it")
     _add_engine_args(p)
     p.add_argument("--out", default=None,
                    help="output folder (default: results/generalise_<policy>_<hash>)")

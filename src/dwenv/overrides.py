@@ -28,16 +28,16 @@ def parse_value(text: str) -> Any:
         return text
 
 
-def parse_sets(items: list[str] | None) -> dict[str, Any]:
-    """``["a=1", "b.c=x"]`` -> ``{"a": 1, "b": {"c": "x"}}``."""
+def parse_sets(items: list[str] | None, flag: str = "--set") -> dict[str, Any]:
+    """``["a=1", "b.c=x"]`` -> ``{"a": 1, "b": {"c": "x"}}``; errors name ``flag``."""
     out: dict[str, Any] = {}
     for item in items or []:
         key, sep, value = item.partition("=")
         key = key.strip()
         if not sep or not key:
-            raise ValueError(f"--set {item!r}: expected KEY=VALUE, for example "
-                             "--set scenario_params.n_hover=5")
-        _put(out, key.split("."), parse_value(value.strip()), item)
+            raise ValueError(f"{flag} {item!r}: expected KEY=VALUE, for example "
+                             f"{flag} scenario_params.n_hover=5")
+        _put(out, key.split("."), parse_value(value.strip()), f"{flag} {item!r}")
     return out
 
 
@@ -45,7 +45,7 @@ def _put(tree: dict, path: list[str], value: Any, item: str) -> None:
     for part in path[:-1]:
         node = tree.setdefault(part, {})
         if not isinstance(node, dict):
-            raise ValueError(f"--set {item!r}: {part!r} already has the value {node!r}")
+            raise ValueError(f"{item}: {part!r} already has the value {node!r}")
         tree = node
     tree[path[-1]] = value
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from dwenv.curriculum import paper_mix
 from dwenv.evaluation import paired_comparison
-from dwenv.overrides import merge
+from dwenv.overrides import check_keys, merge
 from dwenv.sweep.spec import Cell
 
 SIZES = (10, 20, 30)
@@ -27,7 +27,10 @@ DENSITIES = (1.0, 0.5)
 @dataclass(frozen=True)
 class GeneralisationConfig:
     """What to fly. ``overrides`` are EnvConfig overrides under every cell (the shape,
-    the downwash model, ...); each (N, density) entry is laid over them."""
+    the downwash model, ...); each (N, density) entry is laid over them.
+    ``policy_overrides`` are laid over those for the policy's cells alone (a planner's
+    own interaction shape against baselines on theirs: ``{"shape": "cylinder", "r_alpha":
+    0.4}``); with them the policy may be a planner that is also among the baselines."""
 
     policy: str
     against: tuple[str, ...] = ("orca_jet",)
@@ -37,11 +40,18 @@ class GeneralisationConfig:
     seed: int = 300_000
     planner_rule: str = "vehicle"
     overrides: dict = field(default_factory=dict)
+    policy_overrides: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         own = "GeneralisationConfig"
-        if self.policy in self.against:
-            raise ValueError(f"{own}.against = {self.against!r} holds the policy itself")
+        if not isinstance(self.policy_overrides, dict):
+            raise ValueError(f"{own}.policy_overrides = {self.policy_overrides!r}: must be a "
+                             "dict of EnvConfig overrides")
+        check_keys(self.policy_overrides)
+        if self.policy in self.against and not self.policy_overrides:
+            raise ValueError(f"{own}.against = {self.against!r} holds the policy itself "
+                             "(with the same config: give it policy_overrides to compare "
+                             "a planner with itself on another config)")
         for n in self.sizes:
             if not (isinstance(n, int) and n >= 2):
                 raise ValueError(f"{own}.sizes: {n!r} must be an integer >= 2")
@@ -51,14 +61,26 @@ class GeneralisationConfig:
         if not (isinstance(self.episodes, int) and self.episodes >= 1):
             raise ValueError(f"{own}.episodes = {self.episodes!r}: must be an integer >= 1")
 
+    @property
+    def label(self) -> str:
+        """The policy's name, with its own overrides where it has any."""
+        if not self.policy_overrides:
+            return self.policy
+        flat = ", ".join(f"{k}={v}" for k, v in _flatten(self.policy_overrides))
+        return f"{self.policy} ({flat})"
+
     def cells(self) -> list[tuple[dict, Cell]]:
         """``(label, cell)`` per (N, density, policy), the policy first in each group."""
         out = []
         for n in self.sizes:
             for rho, entry in zip(self.densities, paper_mix([n], self.densities), strict=True):
                 over = merge(self.overrides, entry)
-                for policy in (self.policy, *self.against):
-                    out.append(({"n": n, "density": rho, "policy": policy},
+                mine = merge(over, self.policy_overrides)
+                out.append(({"n": n, "density": rho, "role": "policy", "policy": self.policy},
+                            Cell(self.policy, self.planner_rule, mine, {}, self.episodes,
+                                 self.seed)))
+                for policy in self.against:
+                    out.append(({"n": n, "density": rho, "role": "against", "policy": policy},
                                 Cell(policy, self.planner_rule, over, {}, self.episodes,
                                      self.seed)))
         return out
@@ -74,18 +96,18 @@ def run(cfg: GeneralisationConfig, out: str | Path, workers: int | None = 1,
     labelled = cfg.cells()
     records = run_cells([c for _, c in labelled], out, chunk=min(50, cfg.episodes),
                         workers=workers, address=address, progress=progress)
-    by = {(lab["n"], lab["density"], lab["policy"]): rec
+    by = {(lab["n"], lab["density"], lab["role"], lab["policy"]): rec
           for (lab, _), rec in zip(labelled, records, strict=True)}
     rows = []
     for n in cfg.sizes:
         for rho in cfg.densities:
-            mine = by[(n, rho, cfg.policy)]
+            mine = by[(n, rho, "policy", cfg.policy)]
             for other in cfg.against:
-                theirs = by[(n, rho, other)]
+                theirs = by[(n, rho, "against", other)]
                 cmp = paired_comparison(mine["records"], theirs["records"])
                 a, b = mine["aggregates"], theirs["aggregates"]
                 rows.append({
-                    "n": n, "density": rho, "policy": cfg.policy, "against": other,
+                    "n": n, "density": rho, "policy": cfg.label, "against": other,
                     "episodes": cfg.episodes, "seed": cfg.seed,
                     "success": a["success_rate"], "success_ci95": a["success_ci95"],
                     "against_success": b["success_rate"],
@@ -98,6 +120,15 @@ def run(cfg: GeneralisationConfig, out: str | Path, workers: int | None = 1,
                     "only_policy": cmp["only_a"], "only_against": cmp["only_b"],
                     "p_value": cmp["p_value"]})
     return rows
+
+
+def _flatten(tree: dict, prefix: str = ""):
+    """``(dotted key, value)`` pairs of a nested dict, in its order."""
+    for k, v in tree.items():
+        if isinstance(v, dict):
+            yield from _flatten(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
 
 
 def format_table(rows: list[dict]) -> str:
@@ -144,12 +175,12 @@ def save(rows: list[dict], cfg: GeneralisationConfig, out: str | Path) -> list[P
         **provenance(), "policy": cfg.policy, "against": list(cfg.against),
         "sizes": list(cfg.sizes), "densities": list(cfg.densities), "episodes": cfg.episodes,
         "seed": cfg.seed, "planner_rule": cfg.planner_rule, "overrides": cfg.overrides,
-        "rows": rows})
+        "policy_overrides": cfg.policy_overrides, "rows": rows})
     fig, axes = plt.subplots(1, len(cfg.densities), figsize=(5 * len(cfg.densities), 4),
                              squeeze=False, sharey=True)
     for ax, rho in zip(axes[0], cfg.densities, strict=True):
         sub = [r for r in rows if r["density"] == rho]
-        series = {cfg.policy: [(r["n"], r["success"], r["success_ci95"]) for r in sub
+        series = {cfg.label: [(r["n"], r["success"], r["success_ci95"]) for r in sub
                                if r["against"] == cfg.against[0]]}
         for other in cfg.against:
             series[other] = [(r["n"], r["against_success"], r["against_success_ci95"])
