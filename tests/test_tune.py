@@ -128,6 +128,26 @@ def test_table1_tuned_row(tmp_path, capsys):
     assert rows[-1]["planner"] == "orca (tuned, jet)" and rows[-1]["r_alpha"] == 0.6
 
 
+def test_table1_tuned_row_flies_the_horizons_it_was_tuned_under(tmp_path):
+    from dwenv.experiments.table1 import Table1Config, tuned_cell
+
+    path = tmp_path / "tuned.json"
+    study = {"policy": "orca", "shape": "cylinder", "force_model": "jet",
+             "best": {"params": {"r_alpha": 0.4, "h_alpha": 2.4}}}
+    path.write_text(json.dumps(study))  # no key: Table 1's own rule, label unchanged
+    label, cell = tuned_cell(Table1Config(), str(path))
+    assert cell.planner_rule == "paper" and label["planner"] == "orca (tuned, jet)"
+    path.write_text(json.dumps({**study, "planner_rule": "vehicle"}))
+    label, cell = tuned_cell(Table1Config(), str(path))
+    assert cell.planner_rule == "vehicle"
+    assert label["planner"] == "orca (tuned, jet, vehicle horizons)"
+    label, cell = tuned_cell(Table1Config(planner_rule="vehicle"), str(path))
+    assert cell.planner_rule == "vehicle" and label["planner"] == "orca (tuned, jet)"
+    path.write_text(json.dumps({**study, "planner_rule": "fast"}))
+    with pytest.raises(ValueError, match=r"planner_rule.*'fast'"):
+        tuned_cell(Table1Config(), str(path))
+
+
 def test_committed_tuned_shapes_build_table1_rows():
     from pathlib import Path
 

@@ -204,9 +204,14 @@ def tuned_cell(cfg: Table1Config, path: str) -> tuple[dict, Cell]:
     r = env.pop("r_alpha", 0.45)
     h = env.pop("h_alpha", cfg.h_alpha)
     over = merge(cfg.cell_overrides(s["shape"], r, h), _nest(env))
-    label = {"planner": f"{s['policy']} (tuned, {s['force_model']})", "shape": s["shape"],
+    # the row flies the horizons its study tuned under (a shape tuned for one rule is
+    # not the best for the other); a file without the key is Table 1's rule
+    rule = s.get("planner_rule", cfg.planner_rule)
+    check_choice(f"tuned file {str(p)!r}", "planner_rule", rule, PLANNER_RULES)
+    tag = s["force_model"] if rule == cfg.planner_rule else f"{s['force_model']}, {rule} horizons"
+    label = {"planner": f"{s['policy']} (tuned, {tag})", "shape": s["shape"],
              "r_alpha": r, "h_alpha": h}
-    return label, Cell(s["policy"], cfg.planner_rule, over, planner, cfg.episodes, cfg.seed)
+    return label, Cell(s["policy"], rule, over, planner, cfg.episodes, cfg.seed)
 
 
 def ppo_shape(model_path: str) -> dict:
