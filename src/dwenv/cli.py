@@ -589,7 +589,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also evaluate this learned PPO model as a row")
     p.add_argument("--tuned", nargs="+", default=None, metavar="tuned.json",
                    help="also evaluate the best shape of these dwenv tune-shape studies, "
-                        "one row each, on the table's episodes and physics")
+                        "one row each, on the table's episodes and physics, with the "
+                        "planner horizons each study was tuned under")
     p.add_argument("--att-omega", type=float, default=None,
                    help="attitude natural frequency, rad/s (default: the vehicle's)")
     p.add_argument("--dynamics", choices=("quadrotor", "point"), default="quadrotor",
