@@ -151,7 +151,8 @@ def test_tuner_space_files_in_the_repo_are_valid_studies():
     assert paths
     for path in paths:
         space = load_config_file(path)["space"]
-        cfg = TuneConfig(policy="orca", shape="sphere", space=space)
+        shape = "cylinder" if "h_alpha" in space else "sphere"  # a sphere drops h_alpha
+        cfg = TuneConfig(policy="orca", shape=shape, space=space)
         assert set(cfg.search_space()) == set(space), path
 
 

@@ -157,7 +157,7 @@ def test_committed_tuned_shapes_build_table1_rows():
     assert [f.stem for f in files] == [
         "flocking_cylinder_bounded", "flocking_cylinder_jet", "orca_cylinder_bounded",
         "orca_cylinder_jet", "orca_cylinder_vehicle_bounded", "orca_cylinder_vehicle_jet",
-        "orca_sphere_tau_bounded", "orca_sphere_tau_jet"]
+        "orca_cylinder_vehicle_tall_jet", "orca_sphere_tau_bounded", "orca_sphere_tau_jet"]
     for path in files:
         label, cell = tuned_cell(Table1Config(), str(path))
         saved = json.loads(path.read_text())
