@@ -152,6 +152,27 @@ def test_learned_policy_through_the_evaluator():
             other, engine.reset(other, [np.random.default_rng(0)]))
 
 
+def test_a_rows_action_does_not_depend_on_the_rows_beside_it():
+    """BLAS picks its kernel by the matrix's size; the network runs on fixed-size blocks,
+    so a row's action is the same bits alone or among hundreds, and a block's actions are
+    what ``model.predict`` gives for it (the same conversion and clipping)."""
+    from dwenv.learned import ROW_BLOCK, SB3Policy, predict_rows
+
+    for name in ("distilled_sets", "residual_orca_jet_fade"):  # a sets and a flat network
+        model = SB3Policy(name).model
+        width = model.observation_space.shape[0]
+        rows = np.random.default_rng(0).normal(size=(2 * ROW_BLOCK + 40, width))
+        rows = rows.astype(np.float32)
+        every = predict_rows(model, rows)
+        assert every.shape == (len(rows), 3) and np.isfinite(every).all()
+        for lo, m in ((0, 1), (7, 3), (0, 20), (100, 300), (2 * ROW_BLOCK, 40)):
+            np.testing.assert_array_equal(predict_rows(model, rows[lo:lo + m]),
+                                          every[lo:lo + m])
+        block, _ = model.predict(rows[:ROW_BLOCK], deterministic=True)
+        np.testing.assert_array_equal(every[:ROW_BLOCK], block)
+        assert predict_rows(model, rows[:0]).shape == (0, 3)
+
+
 def test_rl_md_quick_start_runs_as_written():
     pytest.importorskip("stable_baselines3")
     import re

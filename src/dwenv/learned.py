@@ -85,9 +85,51 @@ def observed_neighbors(actor_dim: int, residual: bool) -> int | None:
     return k if k >= 0 and not rest else None
 
 
+# Rows per network call. BLAS picks its kernel by the matrix's size, so a row's floats
+# depend on how many rows go through with it (measured on MKL with AVX-512: a row's last
+# bits differ between calls of 1-11 rows and of more); calls of one fixed size make every
+# UAV's action independent of the episodes flown beside it and of those already finished,
+# so an episode re-flown alone (`dwenv record --seed`) repeats its batch's floats.
+ROW_BLOCK = 256
+
+
+def predict_rows(model, rows: np.ndarray, deterministic: bool = True) -> np.ndarray:
+    """``model.predict(rows)``, with the network run on blocks of exactly
+    :data:`ROW_BLOCK` rows (the last padded with copies of the first row, whose actions are
+    dropped): a row's action is the same bits whatever rows are evaluated with it. The
+    conversion before and the clipping after are ``BasePolicy.predict``'s."""
+    import torch
+    from gymnasium import spaces
+
+    m = rows.shape[0]
+    if m == 0:
+        return np.zeros((0, *model.action_space.shape), dtype=np.float32)
+    padded = -(-m // ROW_BLOCK) * ROW_BLOCK
+    if padded > m:
+        rows = np.concatenate([rows, np.broadcast_to(rows[:1], (padded - m, rows.shape[1]))])
+    policy = getattr(model, "policy", None)
+    if not hasattr(policy, "_predict"):  # any object with SB3's predict
+        return np.concatenate([np.asarray(model.predict(rows[lo:lo + ROW_BLOCK],
+                                                        deterministic=deterministic)[0])
+                               for lo in range(0, padded, ROW_BLOCK)])[:m]
+    shape = model.action_space.shape
+    policy.set_training_mode(False)
+    obs, _ = policy.obs_to_tensor(rows)
+    with torch.no_grad():
+        acts = [policy._predict(obs[lo:lo + ROW_BLOCK], deterministic=deterministic)
+                for lo in range(0, padded, ROW_BLOCK)]
+    act = torch.cat(acts).cpu().numpy().reshape((-1, *shape))[:m]
+    if isinstance(model.action_space, spaces.Box):
+        if policy.squash_output:
+            return policy.unscale_action(act)
+        return np.clip(act, model.action_space.low, model.action_space.high)
+    return act
+
+
 class SB3Policy:
     """A Stable-Baselines3 model (trained on :class:`dwenv.sb3.DownwashVecEnv`) as a
-    batched policy: every UAV's observation goes through the shared network at once.
+    batched policy: every UAV's observation goes through the shared network, in calls of
+    :data:`ROW_BLOCK` rows so that its action does not depend on the episodes beside it.
 
     Args:
         model: A loaded SB3 model, the path of a saved ``.zip`` (PPO), or the name of a
@@ -225,8 +267,8 @@ class SB3Policy:
         if full > d:  # a centralised critic's block: zeros, which the actor never reads
             obs = np.concatenate([obs, np.zeros((b, n, full - d), dtype=obs.dtype)], axis=-1)
             d = full
-        act, _ = self.model.predict(obs.reshape(b * n, d), deterministic=self.deterministic)
-        act = np.asarray(act, dtype=np.float64).reshape(b, n, 3)
+        act = predict_rows(self.model, obs.reshape(b * n, d), self.deterministic)
+        act = act.astype(np.float64).reshape(b, n, 3)
         if base is not None:
             act = combine(base, act, self.residual.scale, self.residual.weight(state))
         else:
