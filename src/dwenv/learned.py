@@ -242,6 +242,21 @@ class SB3Policy:
         if self._lander is not None:
             self._lander.reset(self._configs(config)[2], state)
 
+    def compact(self, keep) -> None:
+        """Keep the held actions, and the residual's and handover's planners' memory, of
+        the episodes that go on (:class:`dwenv.policy.Policy`): the evaluator then drops
+        finished episodes from the batch. The network runs on fixed-size blocks of rows,
+        so no episode's floats change."""
+        if self._held is not None:
+            self._held = self._held[keep]
+        for planner in (self._base, self._lander):
+            if planner is None:
+                continue
+            if not hasattr(planner, "compact"):
+                raise TypeError(f"SB3Policy.compact: its planner {planner!r} keeps its "
+                                "whole batch (it has no compact(keep))")
+            planner.compact(keep)
+
     def act(self, config, state) -> np.ndarray:
         """Normalised actions; between the model's decisions (episodes whose control
         step count is not a multiple of its ``action_repeat``) the held ones."""

@@ -30,8 +30,9 @@ class Policy(Protocol):
     # Optional: ``compact(keep)``, where ``keep`` indexes the episodes that go on. The
     # evaluator then drops finished episodes from the batch instead of flying them to the
     # end of the longest one; a policy with memory per episode indexes it by ``keep``. A
-    # policy without ``compact`` keeps its whole batch (learned ones do: a network's
-    # floats may depend on how many rows it is given).
+    # policy without ``compact`` keeps its whole batch. The scripted planners and
+    # ``SB3Policy`` compact (its network runs on fixed-size blocks of rows, so a row's
+    # floats do not depend on how many rows it is given: dwenv.learned.predict_rows).
 
 
 def acceleration_to_action(config: EnvConfig, acc: np.ndarray) -> np.ndarray:
