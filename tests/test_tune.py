@@ -155,7 +155,9 @@ def test_committed_tuned_shapes_build_table1_rows():
 
     files = sorted((Path(__file__).resolve().parents[1] / "sweeps" / "tuned").glob("*.json"))
     assert [f.stem for f in files] == [
-        "flocking_cylinder_bounded", "flocking_cylinder_jet", "orca_cylinder_bounded",
+        "flocking_cylinder_bounded", "flocking_cylinder_jet",
+        "flocking_cylinder_vehicle_bounded", "flocking_cylinder_vehicle_jet",
+        "flocking_sphere_vehicle_bounded", "flocking_sphere_vehicle_jet", "orca_cylinder_bounded",
         "orca_cylinder_jet", "orca_cylinder_vehicle_bounded", "orca_cylinder_vehicle_jet",
         "orca_cylinder_vehicle_tall_jet", "orca_sphere_tau_bounded", "orca_sphere_tau_jet"]
     for path in files:
