@@ -108,26 +108,16 @@ def test_cli_compare(tmp_path, capsys):
     assert main(["compare", "--policy", "orca", "--against", "orca"]) == 2
 
 
-def test_finished_episodes_leave_the_batch_without_changing_any_episode():
+def test_finished_episodes_leave_the_batch_without_changing_any_episode(whole_batch):
     """evaluate drops finished episodes when the policy can compact; the records are the
     full batch's, bit for bit (compared as strict JSON)."""
     from dwenv.policy import make_policy
     from dwenv.provenance import dumps
 
-    class NoCompact:  # the same policy, seen without compact(): the whole batch flies
-        def __init__(self, p):
-            self.p = p
-
-        def reset(self, c, s):
-            self.p.reset(c, s)
-
-        def act(self, c, s):
-            return self.p.act(c, s)
-
     for name, shape in (("orca", "cylinder"), ("orca_jet", "sphere"), ("flocking", "sphere")):
         cfg = dwenv.EnvConfig(shape=shape, r_alpha=0.45, max_time=4.0)
         a = evaluate(make_policy(name, rule="paper"), cfg, 12, 3, batch_size=6, progress=False)
-        b = evaluate(NoCompact(make_policy(name, rule="paper")), cfg, 12, 3, batch_size=6,
+        b = evaluate(whole_batch(make_policy(name, rule="paper")), cfg, 12, 3, batch_size=6,
                      progress=False)
         assert dumps(a.records) == dumps(b.records), name
         assert len({r["time"] for r in a.records}) > 1  # episodes did end at different times

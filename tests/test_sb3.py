@@ -185,7 +185,7 @@ def test_rl_md_quick_start_runs_as_written():
     assert scope["model"].num_timesteps == 5_120
 
 
-def test_learned_policies_leave_the_batch_as_episodes_finish_and_change_nothing():
+def test_learned_policies_leave_the_batch_as_episodes_finish_and_change_nothing(whole_batch):
     """A learned policy compacts (its held actions and its planners' memory follow the
     episodes that go on), so the evaluator drops finished episodes; every record is the
     whole batch's, bit for bit. A residual, a handover and a model that holds its action
@@ -194,21 +194,11 @@ def test_learned_policies_leave_the_batch_as_episodes_finish_and_change_nothing(
     from dwenv.learned import SB3Policy
     from dwenv.provenance import dumps
 
-    class NoCompact:  # the same policy, seen without compact(): the whole batch flies
-        def __init__(self, p):
-            self.p = p
-
-        def reset(self, c, s):
-            self.p.reset(c, s)
-
-        def act(self, c, s):
-            return self.p.act(c, s)
-
     cfg = dwenv.EnvConfig(scenario="paper", max_time=6.0, scenario_params={
         "n_hover": 5, "n_travel": 5, "size": [1.5874, 1.5874, 0.7937]})  # N = 10
     for name in ("distilled_sets_handover", "residual_orca_jet_fade", "ppo_paper4"):
         a = evaluate(SB3Policy(name), cfg, 6, 300000, batch_size=6, progress=False)
-        b = evaluate(NoCompact(SB3Policy(name)), cfg, 6, 300000, batch_size=6,
+        b = evaluate(whole_batch(SB3Policy(name)), cfg, 6, 300000, batch_size=6,
                      progress=False)
         assert dumps(a.records) == dumps(b.records), name
         assert len({r["time"] for r in a.records}) > 1, name  # they ended at different times
