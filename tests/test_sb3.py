@@ -202,3 +202,24 @@ def test_learned_policies_leave_the_batch_as_episodes_finish_and_change_nothing(
                      progress=False)
         assert dumps(a.records) == dumps(b.records), name
         assert len({r["time"] for r in a.records}) > 1, name  # they ended at different times
+
+
+def test_an_episode_flown_alone_through_the_parallel_env_repeats_its_batch_record():
+    """`dwenv record --seed` re-flies one episode of an evaluation: through the
+    ParallelEnv (batch size 1) a learned policy's episode gives the statistics it had in
+    a batch whose other episodes ended earlier or later, bit for bit."""
+    from dwenv.evaluation import evaluate
+    from dwenv.learned import SB3Policy
+    from dwenv.policy import run_parallel
+
+    cfg = dwenv.EnvConfig(scenario="paper", max_time=4.0,
+                          scenario_params={"n_hover": 3, "n_travel": 3})
+    batch = evaluate(SB3Policy("distilled_sets_handover"), cfg, 4, 300000, batch_size=4,
+                     progress=False).records
+    assert len({r["time"] for r in batch}) > 1  # the batch shrank while it flew
+    for k in (0, 3):
+        alone = run_parallel(SB3Policy("distilled_sets_handover"),
+                             dwenv.DownwashParallelEnv(cfg), seed=300000 + k)
+        shared = sorted(set(alone) & set(batch[k]))
+        assert len(shared) >= 10 and "path_length" in shared
+        assert {key: alone[key] for key in shared} == {key: batch[k][key] for key in shared}
