@@ -1,6 +1,7 @@
 """The ``dwenv`` command line.
 
-``dwenv fig4`` reproduces the paper's Fig. 4 downwash scenario; ``dwenv force-curve``
+``dwenv fig4`` reproduces the paper's Fig. 4 downwash scenario and ``dwenv overflight``
+flies its crossing at other gaps and offsets; ``dwenv force-curve``
 plots every downwash model against the measured data (docs/MODEL.md); ``dwenv record``
 and ``dwenv replay`` save an episode and turn it into a video; ``dwenv sweep`` runs a
 grid of configs x policies on Ray (docs/SWEEPS.md).
@@ -26,7 +27,8 @@ def _downwash_fields(args: argparse.Namespace) -> dict:
     return out
 
 
-def cmd_fig4(args: argparse.Namespace) -> int:
+def _fig4_config(args: argparse.Namespace):
+    """The Fig. 4 flight the flags and overrides describe (``fig4``, ``overflight``)."""
     from dwenv.experiments import fig4
 
     # Fig. 4 flies two UAVs of its own scenario: of the EnvConfig fields it takes the
@@ -35,17 +37,23 @@ def cmd_fig4(args: argparse.Namespace) -> int:
     allowed = {"vehicle", "downwash_params", "quad", "dt", "arrival_tol"}
     bad = sorted(set(over) - allowed)
     if bad:
-        raise ValueError(f"fig4 --set/--config: field(s) {bad} do not apply to Fig. 4; "
-                         f"allowed: {sorted(allowed)}")
+        raise ValueError(f"{args.command} --set/--config: field(s) {bad} do not apply to "
+                         f"Fig. 4; allowed: {sorted(allowed)}")
     from dwenv.overrides import build_config
 
     env = build_config({"vehicle": args.vehicle, "downwash_params": _downwash_fields(args),
                         "quad": ({} if args.att_omega is None
                                  else {"att_omega": args.att_omega}),
                         "arrival_tol": args.arrival_tol}, over)
-    config = fig4.Fig4Config(arrival_tol=env.arrival_tol, duration=args.duration, dt=env.dt,
-                             downwash=env.downwash_params, quad=env.quad,
-                             vehicle=env.vehicle_profile.name)
+    return fig4.Fig4Config(arrival_tol=env.arrival_tol, duration=args.duration, dt=env.dt,
+                           downwash=env.downwash_params, quad=env.quad,
+                           vehicle=env.vehicle_profile.name)
+
+
+def cmd_fig4(args: argparse.Namespace) -> int:
+    from dwenv.experiments import fig4
+
+    config = _fig4_config(args)
     metrics, trajs = fig4.run(config)
     print(fig4.format_table(metrics, config))
     out = Path(args.out)
@@ -57,6 +65,19 @@ def cmd_fig4(args: argparse.Namespace) -> int:
         written.append(path)
         print()
         print(table)
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def cmd_overflight(args: argparse.Namespace) -> int:
+    from dwenv.experiments import overflight
+
+    config = overflight.OverflightConfig(gaps=tuple(args.gaps), offsets=tuple(args.offsets),
+                                         case=args.case, drop_tol=args.drop_tol,
+                                         base=_fig4_config(args))
+    rows = overflight.run(config, progress=not args.no_progress)
+    print(overflight.format_table(rows, config))
+    written = overflight.save(rows, config, args.out, plot=not args.no_plot)
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
 
@@ -499,6 +520,39 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also vary each unstated choice and print the markdown table")
     _add_override_args(p)
     p.set_defaults(func=cmd_fig4)
+
+    from dwenv.experiments.overflight import OverflightConfig
+
+    defaults = OverflightConfig()
+    p = sub.add_parser("overflight", help="Fig. 4's crossing at other gaps and offsets: how "
+                                          "far above another UAV a UAV may fly")
+    p.add_argument("--profile", choices=("default", "paper"), default="default",
+                   help="default: dwenv's choices; paper: the paper's equations as written "
+                        "(as for fig4; default: %(default)s)")
+    _add_physics_args(p)
+    p.add_argument("--gaps", type=float, nargs="+", default=list(defaults.gaps),
+                   help="heights of the crossing above the hovering UAV, m "
+                        "(default: %(default)s)")
+    p.add_argument("--offsets", type=float, nargs="+", default=list(defaults.offsets),
+                   help="the hovering UAV's distance from the track, m (default: %(default)s)")
+    p.add_argument("--case", choices=("a", "b", "c"), default=defaults.case,
+                   help="Fig. 4 case: c = tilted jet and torque (default: %(default)s)")
+    p.add_argument("--drop-tol", type=float, default=defaults.drop_tol,
+                   help="a gap is safe when the drop stays within this, m "
+                        "(default: %(default)s)")
+    p.add_argument("--arrival-tol", type=float, default=0.1,
+                   help="a UAV is back at its target once it stays this close, m "
+                        "(default: %(default)s)")
+    p.add_argument("--duration", type=float, default=8.0,
+                   help="simulated time of each flight, s (default: %(default)s)")
+    p.add_argument("--att-omega", type=float, default=None,
+                   help="attitude natural frequency, rad/s (default: QuadrotorParams)")
+    p.add_argument("--out", default="results/overflight",
+                   help="output folder (default: %(default)s)")
+    p.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_override_args(p)
+    p.set_defaults(func=cmd_overflight)
 
     p = sub.add_parser("force-curve", help="plot every downwash model against the measured "
                                            "flight data, and score them")
