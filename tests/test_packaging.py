@@ -146,6 +146,8 @@ def test_installed_wheel_runs_every_command(installed):
         ["record", "--policy", "orca_jet", "--max-time", "0.5", "--out", "r.npz"],
         ["replay", "r.npz", "--out", "r.gif", "--every", "25"],
         ["fig4", "--duration", "1", "--no-plot", "--out", "f"],
+        ["overflight", "--gaps", "0.5", "--offsets", "0", "--duration", "1", "--no-plot",
+         "--no-progress", "--out", "of"],
         ["force-curve", "--out", "fc"],
         ["sweep", "spec.json", "--workers", "1", "--out", "sw", "--plot", "--no-progress"],
         ["tune-shape", "--trials", "1", "--episodes", "1", "--heldout-episodes", "1",
@@ -161,7 +163,7 @@ def test_installed_wheel_runs_every_command(installed):
         assert res.returncode == 0, (args, res.stderr[-2000:])
         if args == ["--version"]:
             assert res.stdout.strip() == "dwenv 0.1.0"
-    for out in ("e", "c", "t", "f", "fc", "ff", "tr", "sw", "ts"):
+    for out in ("e", "c", "t", "f", "of", "fc", "ff", "tr", "sw", "ts"):
         assert any((work / out).iterdir()), out
     assert (work / "r.gif").stat().st_size > 1000
     # the wheel's own code ran, not the source tree's
