@@ -121,21 +121,28 @@ def test_committed_handover_model_is_distilled_sets_with_a_handover():
     from dwenv.learned import SB3Policy
     from dwenv.models import resolve
 
-    assert resolve("distilled_sets_handover").read_bytes() == \
-        resolve("distilled_sets").read_bytes()
+    for name in ("distilled_sets_handover", "distilled_sets_handover_vehicle"):
+        assert resolve(name).read_bytes() == resolve("distilled_sets").read_bytes()
     hand, plain = SB3Policy("distilled_sets_handover"), SB3Policy("distilled_sets")
+    vehicle = SB3Policy("distilled_sets_handover_vehicle")
     assert plain.handover is None and plain.residual is None and hand.residual is None
     assert hand.handover == HandoverSpec("orca_jet", 0.3, "paper", Shape("sphere", 0.5))
+    # model (a) since the nineteenth session: the same, landed by orca_jet with the
+    # vehicle's horizons and a sphere of 0.6 m (chosen on validation seeds, docs/RL.md)
+    assert vehicle.residual is None
+    assert vehicle.handover == HandoverSpec("orca_jet", 0.3, "vehicle", Shape("sphere", 0.6))
     # away from every goal the two fly the same actions, bit for bit
     cfg = EnvConfig(scenario="paper")
     state = engine.reset(cfg, [np.random.default_rng(300000)])
     far = state.dist[0] > 0.3
     assert far.sum() >= 5
-    for p in (hand, plain):
+    for p in (hand, plain, vehicle):
         p.reset(cfg, state)
-    a, b = hand.act(cfg, state), plain.act(cfg, state)
+    a, b, c = hand.act(cfg, state), plain.act(cfg, state), vehicle.act(cfg, state)
     np.testing.assert_array_equal(a[0, far], b[0, far])
+    np.testing.assert_array_equal(c[0, far], b[0, far])
     assert not np.array_equal(a[0, ~far], b[0, ~far])
+    assert not np.array_equal(c[0, ~far], a[0, ~far])  # another planner lands them
 
 
 def test_handover_flight_is_the_same_alone_or_batched_and_repeats():

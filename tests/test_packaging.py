@@ -48,7 +48,8 @@ def test_committed_models_resolve_by_name_and_bad_names_list_them(tmp_path):
     from dwenv.models import MODELS_DIR, available, resolve
 
     assert available() == ["distilled_orca_jet_fade", "distilled_sets",
-                           "distilled_sets_handover", "ppo_paper4",
+                           "distilled_sets_handover", "distilled_sets_handover_vehicle",
+                           "ppo_paper4",
                            "residual_orca_jet_fade",
                            "residual_orca_jet_sphere",
                            "residual_orca_sphere"]
