@@ -456,6 +456,21 @@ def _add_engine_args(p: argparse.ArgumentParser) -> None:
                    help="forget the cells an earlier run left in the output folder")
 
 
+def _add_fig4_flight_args(p: argparse.ArgumentParser) -> None:
+    """The flags :func:`_fig4_config` reads (``fig4``, ``overflight``)."""
+    p.add_argument("--profile", choices=("default", "paper"), default="default",
+                   help="default: dwenv's choices (force, overlap, torque); paper: eqs. 6-7, "
+                        "17-18 and the paper's sign rule as written (default: %(default)s)")
+    _add_physics_args(p)
+    p.add_argument("--arrival-tol", type=float, default=0.1,
+                   help="a UAV is back at its target once it stays this close, m "
+                        "(default: %(default)s)")
+    p.add_argument("--duration", type=float, default=8.0,
+                   help="simulated time of each flight, s (default: %(default)s)")
+    p.add_argument("--att-omega", type=float, default=None,
+                   help="attitude natural frequency, rad/s (default: QuadrotorParams)")
+
+
 def _add_physics_args(p: argparse.ArgumentParser) -> None:
     from dwenv.physics.params import FORCE_MODELS
     from dwenv.physics.vehicles import VEHICLES
@@ -503,17 +518,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("fig4", help="reproduce the paper's Fig. 4 downwash scenario")
-    p.add_argument("--profile", choices=("default", "paper"), default="default",
-                   help="default: dwenv's choices (force, overlap, torque); paper: eqs. 6-7, "
-                        "17-18 and the paper's sign rule as written (default: %(default)s)")
-    _add_physics_args(p)
-    p.add_argument("--arrival-tol", type=float, default=0.1,
-                   help="a UAV is back at its target once it stays this close, m "
-                        "(default: %(default)s)")
-    p.add_argument("--duration", type=float, default=8.0,
-                   help="simulated time, s (default: %(default)s)")
-    p.add_argument("--att-omega", type=float, default=None,
-                   help="attitude natural frequency, rad/s (default: QuadrotorParams)")
+    _add_fig4_flight_args(p)
     p.add_argument("--out", default="results/fig4", help="output folder (default: %(default)s)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
     p.add_argument("--sensitivity", action="store_true",
@@ -526,10 +531,7 @@ def build_parser() -> argparse.ArgumentParser:
     defaults = OverflightConfig()
     p = sub.add_parser("overflight", help="Fig. 4's crossing at other gaps and offsets: how "
                                           "far above another UAV a UAV may fly")
-    p.add_argument("--profile", choices=("default", "paper"), default="default",
-                   help="default: dwenv's choices; paper: the paper's equations as written "
-                        "(as for fig4; default: %(default)s)")
-    _add_physics_args(p)
+    _add_fig4_flight_args(p)
     p.add_argument("--gaps", type=float, nargs="+", default=list(defaults.gaps),
                    help="heights of the crossing above the hovering UAV, m "
                         "(default: %(default)s)")
@@ -540,13 +542,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--drop-tol", type=float, default=defaults.drop_tol,
                    help="a gap is safe when the drop stays within this, m "
                         "(default: %(default)s)")
-    p.add_argument("--arrival-tol", type=float, default=0.1,
-                   help="a UAV is back at its target once it stays this close, m "
-                        "(default: %(default)s)")
-    p.add_argument("--duration", type=float, default=8.0,
-                   help="simulated time of each flight, s (default: %(default)s)")
-    p.add_argument("--att-omega", type=float, default=None,
-                   help="attitude natural frequency, rad/s (default: QuadrotorParams)")
     p.add_argument("--out", default="results/overflight",
                    help="output folder (default: %(default)s)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
