@@ -61,6 +61,7 @@ class OrcaParams:
     velocity_source: str = "actual"
     overlap_horizon: str = "tau"
     jet_column: bool = False
+    arrived_share: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("tau", "approach_gain"):
@@ -68,6 +69,11 @@ class OrcaParams:
         check_positive("OrcaParams", "neighbor_dist", self.neighbor_dist)
         check_int("OrcaParams", "max_neighbors", self.max_neighbors, 0)
         check_choice("OrcaParams", "overlap_horizon", self.overlap_horizon, ("tau", "dt"))
+        share = self.arrived_share
+        if share is not None and not (isinstance(share, (int, float)) and not isinstance(
+                share, bool) and 0.0 <= share <= 1.0):
+            raise ValueError(f"OrcaParams.arrived_share = {share!r}: must be None or a share "
+                             "in [0, 1]")
         check_choice("OrcaParams", "rule", self.rule, PLANNER_RULES)
         check_choice("OrcaParams", "velocity_source", self.velocity_source,
                      ("actual", "planned"))
@@ -76,7 +82,7 @@ class OrcaParams:
 @numba.njit(cache=True)
 def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_max,
                  neighbor_dist, max_neighbors, jet_r, jet_h, given, given_idx, given_count,
-                 out, feasible):
+                 arrived, lead, out, feasible):
     n_batch, n_uav = pos.shape[0], pos.shape[1]
     k = max_neighbors
     column = jet_r > 0.0
@@ -110,6 +116,20 @@ def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_ma
                 if column:
                     cylinder_plane(px, py, pz, vx, vy, vz, jet_r, jet_h, inv_tau, inv_dt,
                                    ax, ay, az, q, nrm, m + s)
+                if lead >= 0.0 and arrived[b, i] != arrived[b, j]:
+                    for half in range(2 if column else 1):
+                        row = s + half * m
+                        ux, uy, uz = q[row, 0] - ax, q[row, 1] - ay, q[row, 2] - az
+                        inside = ux * nrm[row, 0] + uy * nrm[row, 1] + uz * nrm[row, 2] > 0.0
+                        # the arrived UAV makes `lead` of a needed change, and leaves the
+                        # other `lead` of the slack
+                        mine = lead if arrived[b, i] == inside else 1.0 - lead
+                        if mine == 0.5:
+                            continue  # ORCA's own half, bit for bit
+                        scale = 2.0 * mine
+                        q[row, 0] = ax + ux * scale
+                        q[row, 1] = ay + uy * scale
+                        q[row, 2] = az + uz * scale
             opt[0], opt[1], opt[2] = pref[b, i, 0], pref[b, i, 1], pref[b, i, 2]
             feasible[b, i] = solve(q, nrm, 2 * m if column else m, v_max, opt, res)
             out[b, i, 0], out[b, i, 1], out[b, i, 2] = res[0], res[1], res[2]
@@ -117,7 +137,7 @@ def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_ma
 
 def orca_velocities(pos, vel, pref, shape, v_max: float, tau: float, dt: float,
                     neighbor_dist: float = 2.0, max_neighbors: int = 10, column=None,
-                    memo=None):
+                    memo=None, arrived=None, arrived_share: float | None = None):
     """Eq. 26 for every UAV: ``(new_velocity (B, N, 3), feasible (B, N) bool)``.
 
     Args:
@@ -135,6 +155,9 @@ def orca_velocities(pos, vel, pref, shape, v_max: float, tau: float, dt: float,
         memo: A :class:`~dwenv.core.neighbor_list.NeighborMemo` (the state's) whose
             lists, kept across steps, find the neighbours from ``GRID_FROM`` UAVs on:
             the same neighbours, at less cost.
+        arrived: ``(B, N)`` bool, with ``arrived_share``: pairs of an arrived and a
+            travelling UAV share their avoidance that way (:class:`OrcaParams`);
+            ``None`` (default): half and half.
     """
     pos = np.ascontiguousarray(pos, dtype=np.float64)
     b, n, _ = pos.shape
@@ -145,13 +168,24 @@ def orca_velocities(pos, vel, pref, shape, v_max: float, tau: float, dt: float,
         idx, count = memo.nearest(pos, int(max_neighbors), float(neighbor_dist))
     else:
         idx, count = np.zeros((1, 1, 1), dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
+    if (arrived is None) != (arrived_share is None):
+        raise ValueError("orca_velocities: give arrived and arrived_share together (got "
+                         f"arrived {'None' if arrived is None else 'an array'}, arrived_share "
+                         f"= {arrived_share!r})")
+    if arrived_share is not None and not 0.0 <= arrived_share <= 1.0:
+        raise ValueError(f"orca_velocities: arrived_share = {arrived_share!r}: must be in [0, 1]")
+    if arrived is not None and np.shape(arrived) != pos.shape[:2]:
+        raise ValueError(f"orca_velocities: arrived has shape {np.shape(arrived)}: expected "
+                         f"{pos.shape[:2]}")
+    arr = (np.zeros((1, 1), dtype=np.bool_) if arrived is None
+           else np.ascontiguousarray(arrived, dtype=np.bool_))
     _orca_kernel(pos, np.ascontiguousarray(vel, dtype=np.float64),
                  np.ascontiguousarray(pref, dtype=np.float64), float(shape.r_alpha),
                  float(shape.half_height), shape.kind == "cylinder", 1.0 / tau, 1.0 / dt,
                  float(v_max), float(neighbor_dist), int(max_neighbors),
                  0.0 if column is None else float(column.r_alpha),
                  0.0 if column is None else float(column.half_height), given, idx, count,
-                 out, feasible)
+                 arr, -1.0 if arrived_share is None else float(arrived_share), out, feasible)
     return out, feasible
 
 
@@ -211,7 +245,9 @@ class OrcaPolicy:
         column = config.jet_column if p.jet_column else None
         new, feasible = orca_velocities(pos, basis, pref, config.interaction, config.v_max,
                                         tau, overlap_dt, p.neighbor_dist, p.max_neighbors,
-                                        column, state.neighbor_memo)
+                                        column, state.neighbor_memo,
+                                        None if p.arrived_share is None else state.arrived,
+                                        p.arrived_share)
         self._planned = new
         self.last_feasible = feasible
         acc = config.velocity_gain * (new - vel)

@@ -41,6 +41,24 @@ def test_dict_form_round_trips_and_refuses_unknown_keys():
         HandoverSpec.from_dict(0.3)
 
 
+def test_planner_parameters_reach_the_planner_and_round_trip():
+    spec = HandoverSpec("orca_jet", 0.3, "vehicle", Shape("sphere", 0.6), {"arrived_share": 1.0})
+    assert spec.params == (("arrived_share", 1.0),)
+    assert HandoverSpec.from_dict(spec.to_dict()) == spec
+    assert spec.to_dict()["params"] == {"arrived_share": 1.0}
+    assert "params" not in HandoverSpec().to_dict()  # the older models' entries stay as they were
+    base = spec.make_base()
+    assert base.params.arrived_share == 1.0 and base.params.jet_column
+    with pytest.raises(ValueError, match=r"unknown OrcaParams field\(s\) \['share'\]"):
+        HandoverSpec("orca_jet", params={"share": 1.0})
+    with pytest.raises(ValueError, match="arrived_share = 2"):
+        HandoverSpec("orca_jet", params={"arrived_share": 2})
+    with pytest.raises(ValueError, match="handover.params = 0.35"):
+        HandoverSpec.from_dict({"params": 0.35})
+    with pytest.raises(ValueError, match="HandoverSpec.params"):
+        HandoverSpec(params=[("arrived_share", 1.0)])
+
+
 def test_blend_is_the_model_far_out_and_the_planner_at_the_goal():
     own = np.array([[[0.8, 0.0, -0.4], [0.8, 0.0, -0.4], [0.8, 0.0, -0.4]]])
     planner = np.array([[[0.0, 0.6, 0.2], [0.0, 0.6, 0.2], [0.0, 0.6, 0.2]]])
@@ -121,7 +139,8 @@ def test_committed_handover_model_is_distilled_sets_with_a_handover():
     from dwenv.learned import SB3Policy
     from dwenv.models import resolve
 
-    for name in ("distilled_sets_handover", "distilled_sets_handover_vehicle"):
+    for name in ("distilled_sets_handover", "distilled_sets_handover_vehicle",
+                 "distilled_sets_handover_yield"):
         assert resolve(name).read_bytes() == resolve("distilled_sets").read_bytes()
     hand, plain = SB3Policy("distilled_sets_handover"), SB3Policy("distilled_sets")
     vehicle = SB3Policy("distilled_sets_handover_vehicle")
@@ -131,18 +150,27 @@ def test_committed_handover_model_is_distilled_sets_with_a_handover():
     # vehicle's horizons and a sphere of 0.6 m (chosen on validation seeds, docs/RL.md)
     assert vehicle.residual is None
     assert vehicle.handover == HandoverSpec("orca_jet", 0.3, "vehicle", Shape("sphere", 0.6))
+    # model (a) since the twentieth session: that landing, its arrived UAVs stepping aside
+    yld = SB3Policy("distilled_sets_handover_yield")
+    assert yld.residual is None
+    assert yld.handover == HandoverSpec("orca_jet", 0.3, "vehicle", Shape("sphere", 0.6),
+                                        {"arrived_share": 1.0})
     # away from every goal the two fly the same actions, bit for bit
     cfg = EnvConfig(scenario="paper")
     state = engine.reset(cfg, [np.random.default_rng(300000)])
     far = state.dist[0] > 0.3
     assert far.sum() >= 5
-    for p in (hand, plain, vehicle):
+    for p in (hand, plain, vehicle, yld):
         p.reset(cfg, state)
     a, b, c = hand.act(cfg, state), plain.act(cfg, state), vehicle.act(cfg, state)
+    d = yld.act(cfg, state)
     np.testing.assert_array_equal(a[0, far], b[0, far])
     np.testing.assert_array_equal(c[0, far], b[0, far])
+    np.testing.assert_array_equal(d[0, far], b[0, far])
     assert not np.array_equal(a[0, ~far], b[0, ~far])
     assert not np.array_equal(c[0, ~far], a[0, ~far])  # another planner lands them
+    # at the start the hovering UAVs (arrived) step aside for the travelling ones
+    assert not np.array_equal(d[0, ~far], c[0, ~far])
 
 
 def test_handover_flight_is_the_same_alone_or_batched_and_repeats():

@@ -270,3 +270,49 @@ def test_orca_jet_policy_by_name():
     pol = make_policy("orca_jet")
     assert isinstance(pol, OrcaPolicy) and pol.params.jet_column
     assert not make_policy("orca").params.jet_column
+
+
+def test_arrived_share_makes_the_arrived_uav_step_aside_and_leaves_the_other_the_slack():
+    sphere = Shape("sphere", 0.6)
+    pos = np.array([[[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]]])
+    pref = np.array([[[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]])
+    arrived = np.array([[False, True]])  # UAV 1 has arrived, UAV 0 is on its way
+
+    def new(vel, share):
+        kw = {} if share is None else dict(arrived=arrived, arrived_share=share)
+        return orca_velocities(pos, vel, pref, sphere, 1.5, 1.26, 1.26, **kw)[0][0]
+
+    # outside the velocity obstacle: the slack towards UAV 1, half of it each by default,
+    # all of it UAV 0's with share 1
+    still = np.zeros_like(pos)
+    np.testing.assert_allclose(new(still, 1.0)[0], 2 * new(still, None)[0], rtol=1e-12)
+    # on a collision course: half the change each by default, all of it UAV 1's with share 1
+    closing = np.array([[[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]])
+    half, whole = new(closing, None), new(closing, 1.0)
+    np.testing.assert_allclose(whole[0], closing[0, 0], atol=1e-12)  # UAV 0 keeps its way
+    np.testing.assert_allclose(whole[1] - closing[0, 1], 2 * (half[1] - closing[0, 1]),
+                               rtol=1e-12)
+    # share 0.5 is ORCA's own reciprocity, bit for bit
+    np.testing.assert_array_equal(new(closing, 0.5), half)
+
+
+def test_arrived_share_is_validated_and_changes_nothing_between_equals():
+    rng = np.random.default_rng(4)
+    pos = rng.uniform(0, 2, (2, 8, 3))
+    vel = rng.normal(0, 0.5, pos.shape)
+    pref = rng.normal(0, 1.0, pos.shape)
+    col = Shape("cylinder", 0.45, 0.6)
+    for shape in (Shape("sphere", 0.5), Shape("cylinder", 0.5, 1.2)):
+        plain, _ = orca_velocities(pos, vel, pref, shape, 1.5, 1.0, 1.0, column=col)
+        for same in (np.zeros((2, 8), bool), np.ones((2, 8), bool)):
+            got, _ = orca_velocities(pos, vel, pref, shape, 1.5, 1.0, 1.0, column=col,
+                                     arrived=same, arrived_share=1.0)
+            np.testing.assert_array_equal(got, plain)
+    with pytest.raises(ValueError, match="give arrived and arrived_share together"):
+        orca_velocities(pos, vel, pref, Shape("sphere", 0.5), 1.5, 1.0, 1.0, arrived_share=1.0)
+    with pytest.raises(ValueError, match="arrived has shape"):
+        orca_velocities(pos, vel, pref, Shape("sphere", 0.5), 1.5, 1.0, 1.0,
+                        arrived=np.zeros(8, bool), arrived_share=1.0)
+    for bad in (1.5, -0.1, True):
+        with pytest.raises(ValueError, match=r"OrcaParams.arrived_share = .*: must be None"):
+            OrcaParams(arrived_share=bad)

@@ -35,12 +35,16 @@ class HandoverSpec:
         rule: The planner's horizon rule (``dwenv.policy.make_policy``).
         base_shape: The interaction shape the planner flies with; ``None``: the env
             config's.
+        params: The planner's parameters by name, as ``make_policy`` takes them
+            (``{"arrived_share": 1.0}`` for ORCA, :class:`dwenv.baselines.orca.OrcaParams`);
+            given as a dict, kept as sorted ``(name, value)`` pairs.
     """
 
     base: str = "orca_jet"
     radius: float = 0.3
     rule: str = "paper"
     base_shape: Shape | None = None
+    params: tuple = ()
 
     def __post_init__(self) -> None:
         own = "HandoverSpec"
@@ -54,6 +58,15 @@ class HandoverSpec:
         if self.base_shape is not None and not isinstance(self.base_shape, Shape):
             raise ValueError(f"{own}.base_shape = {self.base_shape!r}: must be a dwenv.Shape "
                              "or None")
+        params = self.params
+        if isinstance(params, dict):
+            params = tuple(sorted(params.items()))
+        if not (isinstance(params, tuple) and all(
+                isinstance(p, tuple) and len(p) == 2 and isinstance(p[0], str) for p in params)):
+            raise ValueError(f"{own}.params = {self.params!r}: must be a dict of planner "
+                             "parameters by name")
+        object.__setattr__(self, "params", params)
+        self.make_base()  # refuse unknown or bad planner parameters now, by name
 
     @classmethod
     def from_dict(cls, data: dict) -> HandoverSpec:
@@ -62,10 +75,10 @@ class HandoverSpec:
         if not isinstance(data, dict):
             raise ValueError(f"handover = {data!r}: must be a dict with keys base, radius, "
                              "rule, shape")
-        unknown = set(data) - {"base", "radius", "rule", "shape"}
+        unknown = set(data) - {"base", "radius", "rule", "shape", "params"}
         if unknown:
             raise ValueError(f"handover has unknown key(s) {sorted(unknown)}: allowed are "
-                             "base, radius, rule, shape")
+                             "base, radius, rule, shape, params")
         shape = data.get("shape")
         if shape is not None:
             if not isinstance(shape, dict):
@@ -76,21 +89,28 @@ class HandoverSpec:
             except TypeError as err:
                 raise ValueError(f"handover.shape = {shape!r}: {err}; its keys are kind, "
                                  "r_alpha, h_alpha") from None
+        params = data.get("params") or {}
+        if not isinstance(params, dict):
+            raise ValueError(f"handover.params = {params!r}: must be a dict of planner "
+                             "parameters by name")
         return cls(data.get("base", "orca_jet"), data.get("radius", 0.3),
-                   data.get("rule", "paper"), shape)
+                   data.get("rule", "paper"), shape, params)
 
     def to_dict(self) -> dict:
         s = self.base_shape
-        return {"base": self.base, "radius": self.radius, "rule": self.rule,
-                "shape": None if s is None else
-                {"kind": s.kind, "r_alpha": s.r_alpha, "h_alpha": s.h_alpha}}
+        out = {"base": self.base, "radius": self.radius, "rule": self.rule,
+               "shape": None if s is None else
+               {"kind": s.kind, "r_alpha": s.r_alpha, "h_alpha": s.h_alpha}}
+        if self.params:
+            out["params"] = dict(self.params)
+        return out
 
     def weight(self, state) -> np.ndarray:
         """``(B, N)`` share of the learned action each UAV flies."""
         return goal_weight(state.dist, self.radius)
 
     def make_base(self) -> Policy:
-        return make_policy(self.base, rule=self.rule)
+        return make_policy(self.base, rule=self.rule, params=dict(self.params))
 
     def base_config(self, config):
         """``config`` with the planner's interaction shape."""
