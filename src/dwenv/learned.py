@@ -10,6 +10,7 @@ from dwenv.core.observation import NEIGHBOR_FEATURES, SELF_FEATURES, observe
 from dwenv.handover import HandoverSpec, blend
 from dwenv.residual import ResidualSpec, augment, combine
 from dwenv.shapes import Shape
+from dwenv.shield import ShieldSpec, shield_actions
 from dwenv.validation import check_int
 
 
@@ -48,6 +49,14 @@ def residual_spec(args: dict | None) -> ResidualSpec | None:
     return ResidualSpec(args["residual_base"], args.get("residual_scale", 0.5), shape,
                         rule=args.get("residual_rule", "paper"),
                         goal_fade=args.get("residual_goal_fade", 0.0))
+
+
+def shield_spec(args: dict | None) -> ShieldSpec | None:
+    """The ORCA filter over a model's actions (:mod:`dwenv.shield`): the ``"shield"``
+    entry of its training arguments; ``None`` where there is none."""
+    if not args or not args.get("shield"):
+        return None
+    return ShieldSpec.from_dict(args["shield"])
 
 
 def handover_spec(args: dict | None) -> HandoverSpec | None:
@@ -151,11 +160,15 @@ class SB3Policy:
             radius of the goal the model's action fades into the planner's. For a path it
             defaults to the ``"handover"`` entry of the training arguments (none where
             they have none).
+        shield: An ORCA filter over the model's own actions (:mod:`dwenv.shield`),
+            applied before the handover's blend. For a path it defaults to the
+            ``"shield"`` entry of the training arguments (none where they have none).
     """
 
     def __init__(self, model, deterministic: bool = True,
                  residual: ResidualSpec | None = None, observation: dict | None = None,
-                 action_repeat: int | None = None, handover: HandoverSpec | None = None):
+                 action_repeat: int | None = None, handover: HandoverSpec | None = None,
+                 shield: ShieldSpec | None = None):
         import torch
 
         # One thread: a small MLP's inference is faster so on 2-vCPU machines, and
@@ -178,6 +191,8 @@ class SB3Policy:
                 action_repeat = trained_action_repeat(args)
             if handover is None:
                 handover = handover_spec(args)
+            if shield is None:
+                shield = shield_spec(args)
             model = PPO.load(path, device="cpu")
         unknown = set(observation or {}) - set(OBSERVATION_FIELDS)
         if unknown:
@@ -203,6 +218,10 @@ class SB3Policy:
                              "dwenv.handover.HandoverSpec or None")
         self.handover = handover
         self._lander = handover.make_base() if handover is not None else None
+        if shield is not None and not isinstance(shield, ShieldSpec):
+            raise ValueError(f"SB3Policy shield = {shield!r}: must be a "
+                             "dwenv.shield.ShieldSpec or None")
+        self.shield = shield
         # (env config, model's config, residual planner's config, handover planner's config)
         self._for = (None, None, None, None)
 
@@ -288,6 +307,8 @@ class SB3Policy:
             act = combine(base, act, self.residual.scale, self.residual.weight(state))
         else:
             act = np.clip(act, -1.0, 1.0)
+        if self.shield is not None:
+            act = shield_actions(config, state, act, self.shield)
         if self._lander is not None:
             act = blend(act, self._lander.act(land_config, state), self.handover.weight(state))
         return act

@@ -1,0 +1,123 @@
+"""Shield: ORCA as a safety filter over a learned policy's actions.
+
+A learned policy asks for an acceleration ``a`` (its normalised action times ``a_max``,
+the norm limited as the env limits it). The shield reads that as a wish for the velocity
+``v + a / velocity_gain`` (the one the env's velocity loop would reach in one time
+constant) and hands it to ORCA as the preferred velocity, with the shield's own shape
+and a short horizon. Where the wish satisfies every neighbour's ORCA half-space, the
+policy's action is flown as it is, bit for bit; where it does not, ORCA's velocity
+nearest the wish is tracked as the scripted planners track theirs,
+``velocity_gain * (v_new - v)``. ORCA's speed limit is lifted (the LP's ball is
+``UNBOUNDED`` m/s): only the half-spaces bind, so the shield changes nothing but the
+approaches that would break them. Unlike a handover (:mod:`dwenv.handover`), which gives
+the last metres to a planner, a shield acts wherever a neighbour is close, and only then
+(docs/RL.md, "A shield over the network").
+
+It filters; it does not guarantee. ORCA's proof assumes velocities change at once, and
+a quadrotor needs its response time (1.26 s for the paper vehicle) to change its own: a
+pair flying straight at each other stays apart under the default 0.5 s horizon at 0.5
+m/s (0.31 m between centres at the closest) but touches at 0.75-1.5 m/s (0.22 m); with a
+1.26 s horizon it stays apart up to 1.0 m/s (0.36 m). The shorter horizon was kept
+because it succeeds more often on the paper scenario, where it filters less of the
+network's flight (docs/RL.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dwenv.shapes import Shape
+
+UNBOUNDED = 1e3  # m/s: ORCA's speed ball, far beyond any wish (a_max / gain + v)
+CHANGED = 1e-9  # m/s: a velocity ORCA moved by more than this is the shield's
+
+
+@dataclass(frozen=True)
+class ShieldSpec:
+    """The ORCA filter that keeps a learned policy's UAVs apart.
+
+    Attributes:
+        shape: The pair's interaction shape (combined radius; a cylinder's combined
+            height), a :class:`dwenv.Shape`; default a sphere of 0.35 m, just outside
+            the 0.30 m at which two paper UAVs touch.
+        tau: ORCA's time horizon, s (> 0): how far ahead a closing pair is filtered.
+        neighbor_dist: Neighbours are searched within this centre distance, m.
+        max_neighbors: At most this many (nearest first) give a half-space.
+    """
+
+    shape: Shape = Shape("sphere", 0.35)
+    tau: float = 0.5
+    neighbor_dist: float = 2.0
+    max_neighbors: int = 10
+
+    def __post_init__(self) -> None:
+        own = "ShieldSpec"
+        if not isinstance(self.shape, Shape):
+            raise ValueError(f"{own}.shape = {self.shape!r}: must be a dwenv.Shape")
+        for name in ("tau", "neighbor_dist"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                    and math.isfinite(value) and value > 0):
+                raise ValueError(f"{own}.{name} = {value!r}: must be a finite number > 0")
+        if not (isinstance(self.max_neighbors, int) and not isinstance(self.max_neighbors, bool)
+                and self.max_neighbors >= 1):
+            raise ValueError(f"{own}.max_neighbors = {self.max_neighbors!r}: must be an "
+                             "integer >= 1")
+
+    @classmethod
+    def from_dict(cls, data: dict) -> ShieldSpec:
+        """From a model's ``"shield"`` entry: ``{"shape": {"kind", "r_alpha", "h_alpha"},
+        "tau", "neighbor_dist", "max_neighbors"}`` (absent keys: the defaults)."""
+        if not isinstance(data, dict):
+            raise ValueError(f"shield = {data!r}: must be a dict with keys shape, tau, "
+                             "neighbor_dist, max_neighbors")
+        allowed = {"shape", "tau", "neighbor_dist", "max_neighbors"}
+        unknown = set(data) - allowed
+        if unknown:
+            raise ValueError(f"shield has unknown key(s) {sorted(unknown)}: allowed are "
+                             f"{', '.join(sorted(allowed))}")
+        kw = {k: v for k, v in data.items() if k != "shape"}
+        if "shape" in data:
+            shape = data["shape"]
+            if not isinstance(shape, dict):
+                raise ValueError(f"shield.shape = {shape!r}: must be a dict of kind, "
+                                 "r_alpha, h_alpha")
+            try:
+                kw["shape"] = Shape(**shape)
+            except TypeError as err:
+                raise ValueError(f"shield.shape = {shape!r}: {err}; its keys are kind, "
+                                 "r_alpha, h_alpha") from None
+        return cls(**kw)
+
+    def to_dict(self) -> dict:
+        s = self.shape
+        return {"shape": {"kind": s.kind, "r_alpha": s.r_alpha, "h_alpha": s.h_alpha},
+                "tau": self.tau, "neighbor_dist": self.neighbor_dist,
+                "max_neighbors": self.max_neighbors}
+
+
+def shield_actions(config, state, action: np.ndarray, spec: ShieldSpec) -> np.ndarray:
+    """The actions flown: ``action`` (``(B, N, 3)``, normalised, in [-1, 1]) where its
+    velocity wish keeps every ORCA half-space of ``spec``, ORCA's nearest velocity
+    tracked where it does not. Needs ``config.action_type == "acceleration"``."""
+    from dwenv.baselines.orca import orca_velocities
+    from dwenv.policy import acceleration_to_action
+
+    if config.action_type != "acceleration":
+        raise ValueError(f"action_type = {config.action_type!r}: the shield reads "
+                         "acceleration actions (action_type='acceleration')")
+    action = np.asarray(action, dtype=np.float64)
+    vel = state.uav.vel
+    acc = action * config.a_max
+    norm = np.linalg.norm(acc, axis=-1, keepdims=True)
+    acc = acc * np.minimum(1.0, config.a_max / np.maximum(norm, 1e-300))  # as the env limits it
+    wish = vel + acc / config.velocity_gain
+    new, _ = orca_velocities(state.uav.pos, vel, wish, spec.shape, UNBOUNDED, spec.tau,
+                             spec.tau, spec.neighbor_dist, spec.max_neighbors, None,
+                             state.neighbor_memo)
+    moved = np.linalg.norm(new - wish, axis=-1) > CHANGED
+    filtered = acceleration_to_action(config, config.velocity_gain * (new - vel))
+    return np.where(moved[..., None], filtered, action)

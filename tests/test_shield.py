@@ -1,0 +1,112 @@
+"""Shield: ORCA filtering a learned policy's actions only where a neighbour is close."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dwenv import EnvConfig
+from dwenv.core import engine
+from dwenv.evaluation import no_reward
+from dwenv.shapes import Shape
+from dwenv.shield import ShieldSpec, shield_actions
+
+
+def test_spec_validation_names_the_bad_value_and_the_dict_form_round_trips():
+    for bad in (0.0, -1.0, float("nan"), float("inf"), True, "0.5"):
+        with pytest.raises(ValueError, match=r"ShieldSpec.tau = .*: must be a finite number > 0"):
+            ShieldSpec(tau=bad)
+    with pytest.raises(ValueError, match="ShieldSpec.shape = 0.35"):
+        ShieldSpec(shape=0.35)
+    with pytest.raises(ValueError, match="ShieldSpec.max_neighbors = 0"):
+        ShieldSpec(max_neighbors=0)
+    spec = ShieldSpec(Shape("cylinder", 0.3, 1.0), 0.4, 1.5, 6)
+    assert ShieldSpec.from_dict(spec.to_dict()) == spec
+    assert ShieldSpec.from_dict({}) == ShieldSpec()
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['radius'\]"):
+        ShieldSpec.from_dict({"radius": 0.3})
+    with pytest.raises(ValueError, match="shield.shape = 0.3"):
+        ShieldSpec.from_dict({"shape": 0.3})
+    with pytest.raises(ValueError, match="shield = 1: must be a dict"):
+        ShieldSpec.from_dict(1)
+
+
+def _pair(gap: float):
+    """Two UAVs ``gap`` m apart on the x axis, level and still, goals swapped."""
+    start = [[0.0, 0.0, 1.5], [gap, 0.0, 1.5]]
+    cfg = EnvConfig(start=start, goal=start[::-1], downwash=False, max_time=4.0,
+                    terminate_on_collision=False)
+    return cfg, engine.reset(cfg, [np.random.default_rng(0)])
+
+
+def test_actions_far_from_every_neighbour_pass_bit_for_bit():
+    cfg, state = _pair(6.0)
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        own = rng.uniform(-1, 1, state.uav.pos.shape)
+        np.testing.assert_array_equal(shield_actions(cfg, state, own, ShieldSpec()), own)
+
+
+def test_a_head_on_pair_that_collides_alone_stays_apart_when_shielded():
+    """Both UAVs fly at each other at 0.5 m/s, each tracking the velocity straight at the
+    other (what a network that ignores its neighbour would ask): alone they touch
+    (centres < 0.30 m apart); shielded they never come within the 0.30 m of contact, and
+    the shield changes nothing until they are close. (Faster, a 0.5 s horizon is shorter
+    than the vehicle's response and they still touch: 0.22 m at 0.75-1.5 m/s; a 1.26 s
+    one keeps them apart up to 1.0 m/s, the module's docstring.)"""
+    from dwenv.policy import acceleration_to_action
+
+    def fly(spec):
+        cfg, state = _pair(3.0)
+        closest, first_change = np.inf, None
+        for k in range(cfg.max_steps):
+            d = state.uav.pos[0, 1] - state.uav.pos[0, 0]
+            toward = np.stack([d, -d])[None] / np.linalg.norm(d) * 0.5
+            own = acceleration_to_action(cfg, cfg.velocity_gain * (toward - state.uav.vel))
+            act = own if spec is None else shield_actions(cfg, state, own, spec)
+            if first_change is None and not np.array_equal(act, own):
+                first_change = (k, float(np.linalg.norm(d)))
+            state, _, _ = engine.step(cfg, state, act, reward_fn=no_reward)
+            closest = min(closest, float(np.linalg.norm(state.uav.pos[0, 1]
+                                                         - state.uav.pos[0, 0])))
+        return closest, first_change
+
+    alone, _ = fly(None)
+    shielded, (step, at) = fly(ShieldSpec())
+    assert alone < 0.30
+    assert shielded > 0.30
+    assert step > 0 and at < 2.0  # flown unfiltered until the pair is within a few tau
+
+
+def test_the_shield_needs_acceleration_actions():
+    cfg, state = _pair(6.0)
+    vel_cfg = cfg.replace(action_type="velocity")
+    with pytest.raises(ValueError, match="action_type = 'velocity'"):
+        shield_actions(vel_cfg, state, np.zeros(state.uav.pos.shape), ShieldSpec())
+
+
+def test_committed_shield_model_reads_its_shield_and_flies_the_network_away_from_others():
+    pytest.importorskip("stable_baselines3")
+    from dwenv.learned import SB3Policy
+    from dwenv.models import resolve
+
+    assert resolve("distilled_sets_shield").read_bytes() == resolve("distilled_sets").read_bytes()
+    shielded, plain = SB3Policy("distilled_sets_shield"), SB3Policy("distilled_sets_handover_yield")
+    assert shielded.shield == ShieldSpec(Shape("sphere", 0.35), 0.5, 2.0, 10)
+    assert plain.shield is None and shielded.handover == plain.handover
+    with pytest.raises(ValueError, match="SB3Policy shield = 0.35"):
+        SB3Policy("distilled_sets_handover_yield", shield=0.35)
+    cfg = EnvConfig(scenario="paper")
+    state = engine.reset(cfg, [np.random.default_rng(300000)])
+    for p in (shielded, plain):
+        p.reset(cfg, state)
+    a, b = shielded.act(cfg, state), plain.act(cfg, state)
+    # the shield filters the network's own actions, before the handover's blend: where
+    # it leaves them alone the two models fly the same, bit for bit, and elsewhere not
+    net = SB3Policy("distilled_sets")
+    net.reset(cfg, state)
+    own = net.act(cfg, state)
+    kept = (shield_actions(cfg, state, own, shielded.shield) == own).all(axis=-1)[0]
+    assert 0 < kept.sum() < kept.size
+    np.testing.assert_array_equal(a[0, kept], b[0, kept])
+    assert not np.array_equal(a[0, ~kept], b[0, ~kept])
