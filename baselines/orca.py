@@ -21,6 +21,7 @@ from dwenv.validation import (
     check_choice,
     check_int,
     check_optional_positive,
+    check_optional_share,
     check_positive,
 )
 
@@ -69,11 +70,7 @@ class OrcaParams:
         check_positive("OrcaParams", "neighbor_dist", self.neighbor_dist)
         check_int("OrcaParams", "max_neighbors", self.max_neighbors, 0)
         check_choice("OrcaParams", "overlap_horizon", self.overlap_horizon, ("tau", "dt"))
-        share = self.arrived_share
-        if share is not None and not (isinstance(share, (int, float)) and not isinstance(
-                share, bool) and 0.0 <= share <= 1.0):
-            raise ValueError(f"OrcaParams.arrived_share = {share!r}: must be None or a share "
-                             "in [0, 1]")
+        check_optional_share("OrcaParams", "arrived_share", self.arrived_share)
         check_choice("OrcaParams", "rule", self.rule, PLANNER_RULES)
         check_choice("OrcaParams", "velocity_source", self.velocity_source,
                      ("actual", "planned"))

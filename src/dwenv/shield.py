@@ -24,12 +24,12 @@ network's flight (docs/RL.md).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from dwenv.shapes import Shape
+from dwenv.validation import check_int, check_positive
 
 UNBOUNDED = 1e3  # m/s: ORCA's speed ball, far beyond any wish (a_max / gain + v)
 CHANGED = 1e-9  # m/s: a velocity ORCA moved by more than this is the shield's
@@ -54,18 +54,11 @@ class ShieldSpec:
     max_neighbors: int = 10
 
     def __post_init__(self) -> None:
-        own = "ShieldSpec"
         if not isinstance(self.shape, Shape):
-            raise ValueError(f"{own}.shape = {self.shape!r}: must be a dwenv.Shape")
+            raise ValueError(f"ShieldSpec.shape = {self.shape!r}: must be a dwenv.Shape")
         for name in ("tau", "neighbor_dist"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
-                    and math.isfinite(value) and value > 0):
-                raise ValueError(f"{own}.{name} = {value!r}: must be a finite number > 0")
-        if not (isinstance(self.max_neighbors, int) and not isinstance(self.max_neighbors, bool)
-                and self.max_neighbors >= 1):
-            raise ValueError(f"{own}.max_neighbors = {self.max_neighbors!r}: must be an "
-                             "integer >= 1")
+            check_positive("ShieldSpec", name, getattr(self, name))
+        check_int("ShieldSpec", "max_neighbors", self.max_neighbors, 1)
 
     @classmethod
     def from_dict(cls, data: dict) -> ShieldSpec:

@@ -44,3 +44,9 @@ def check_optional_positive(owner: str, name: str, value) -> None:
     """None or a finite number > 0."""
     if value is not None and not (_is_number(value) and math.isfinite(value) and value > 0):
         raise ValueError(f"{owner}.{name} = {value!r}: must be None or a finite number > 0")
+
+
+def check_optional_share(owner: str, name: str, value) -> None:
+    """None or a number in [0, 1]."""
+    if value is not None and not (_is_number(value) and 0.0 <= value <= 1.0):
+        raise ValueError(f"{owner}.{name} = {value!r}: must be None or a share in [0, 1]")
