@@ -121,3 +121,36 @@ def test_finished_episodes_leave_the_batch_without_changing_any_episode(whole_ba
                      progress=False)
         assert dumps(a.records) == dumps(b.records), name
         assert len({r["time"] for r in a.records}) > 1  # episodes did end at different times
+
+
+def test_cli_planner_parameters_reach_the_planner_and_are_recorded(tmp_path, capsys):
+    """``--planner-set`` / ``--against-set`` fly a planner on parameters of its own, so a
+    planner can be compared with itself; bad names are refused by name."""
+    from dwenv.cli import main
+
+    base = ["--episodes", "3", "--max-time", "3", "--no-progress", "--scenario", "swap",
+            "--set", "downwash=false"]
+    argv = ["compare", "--policy", "orca", "--against", "orca", "--planner-set", "tau=0.3",
+            *base, "--out", str(tmp_path / "c")]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "orca (tau=0.3): success" in out and "\norca: success" in out
+    data = json.loads((tmp_path / "c" / "compare_orca_vs_orca_against_sphere.json").read_text())
+    assert data["planner_params"] == {"policy": {"tau": 0.3}, "against": {}}
+    assert set(data["aggregates"]) == {"orca (tau=0.3)", "orca"}
+    # the parameter is flown: the same episodes, another horizon, other trajectories
+    def closest(name):
+        rows = (tmp_path / "c" / f"eval_{name}_sphere_episodes.csv").read_text().splitlines()
+        col = rows[0].split(",").index("min_separation")
+        return [float(r.split(",")[col]) for r in rows[1:]]
+
+    assert len(closest("orca")) == 3 and closest("orca") != closest("orca_against")
+    assert main(["eval", "--policy", "orca", "--planner-set", "tau=0.3", *base,
+                 "--out", str(tmp_path / "e")]) == 0
+    saved = json.loads(next((tmp_path / "e").glob("*.json")).read_text())
+    assert saved["planner_params"] == {"tau": 0.3}
+    assert main(["eval", "--policy", "orca", "--planner-set", "taux=1", *base]) == 2
+    assert "taux" in capsys.readouterr().err
+    assert main(["eval", "--policy", "orca", "--planner-set", "a.b=1", *base]) == 2
+    assert "not planner parameters" in capsys.readouterr().err
+    assert main(["compare", "--policy", "orca", "--against", "orca", *base]) == 2

@@ -45,25 +45,57 @@ def test_sb3_module_without_sb3_names_the_extra(monkeypatch):
 
 
 def test_committed_models_resolve_by_name_and_bad_names_list_them(tmp_path):
-    from dwenv.models import MODELS_DIR, available, resolve
+    from dwenv.learned import training_args
+    from dwenv.models import MODELS_DIR, available, describe, resolve
 
     assert available() == ["distilled_orca_jet_fade", "distilled_sets",
                            "distilled_sets_handover", "distilled_sets_handover_vehicle",
                            "distilled_sets_handover_yield", "distilled_sets_shield",
-                           "ppo_paper4",
+                           "distilled_sets_shield_strong", "ppo_paper4",
                            "residual_orca_jet_fade",
                            "residual_orca_jet_sphere",
                            "residual_orca_sphere"]
+    # models that fly another's network name its weights instead of copying them
+    shares = {"distilled_sets_handover": "distilled_sets",
+              "distilled_sets_handover_vehicle": "distilled_sets",
+              "distilled_sets_handover_yield": "distilled_sets",
+              "distilled_sets_shield": "distilled_sets",
+              "distilled_sets_shield_strong": "distilled_sets",
+              "residual_orca_jet_fade": "residual_orca_jet_sphere"}
     for name in available():
         zip_ = resolve(name)
-        assert zip_ == MODELS_DIR / f"{name}.zip" and zip_.stat().st_size < 5_000_000
+        assert zip_ == MODELS_DIR / f"{shares.get(name, name)}.zip"
+        assert zip_.stat().st_size < 5_000_000
         assert resolve(f"{name}.zip") == zip_
-        assert (MODELS_DIR / f"{name}.json").is_file()  # its training arguments ship too
+        assert describe(name) == describe(f"{name}.zip") == MODELS_DIR / f"{name}.json"
+        assert describe(name).is_file()  # its training arguments ship too
+        assert (MODELS_DIR / f"{name}.zip").is_file() == (name not in shares)
+    assert training_args("distilled_sets_shield")["shield"]  # its own json, not its weights'
+    assert "shield" not in training_args("distilled_sets")
     own = tmp_path / "mine.zip"
     own.write_bytes(b"x")
     assert resolve(own) == own and resolve(tmp_path / "mine") == own  # a path wins
     with pytest.raises(ValueError, match=r"no committed model of that name.*residual_orca"):
         resolve("residual_orca_cylinder")
+
+
+def test_a_model_that_names_another_models_weights(tmp_path, monkeypatch):
+    import json
+
+    import dwenv.models as models
+
+    monkeypatch.setattr(models, "MODELS_DIR", tmp_path)
+    (tmp_path / "net.zip").write_bytes(b"weights")
+    (tmp_path / "net.json").write_text(json.dumps({"scenario": "paper"}))
+    (tmp_path / "landed.json").write_text(json.dumps({"weights": "net", "scenario": "swap"}))
+    (tmp_path / "notes.json").write_text(json.dumps({"scenario": "swap"}))  # no weights
+    assert models.available() == ["landed", "net"]
+    assert models.resolve("landed") == models.resolve("landed.zip") == tmp_path / "net.zip"
+    assert models.describe("landed") == tmp_path / "landed.json"
+    (tmp_path / "broken.json").write_text(json.dumps({"weights": "landed"}))  # no chains
+    with pytest.raises(ValueError, match=r"broken.json: weights = 'landed' must name a "
+                       r"committed model with its own .zip"):
+        models.resolve("broken")
 
 
 @pytest.fixture(scope="module")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -29,6 +31,39 @@ def test_spec_validation_names_the_bad_value_and_the_dict_form_round_trips():
         ShieldSpec.from_dict({"shape": 0.3})
     with pytest.raises(ValueError, match="shield = 1: must be a dict"):
         ShieldSpec.from_dict(1)
+
+
+def test_strong_jet_shield_validates_round_trips_and_is_chosen_by_the_force_law():
+    tall = ShieldSpec(Shape("cylinder", 0.4, 3.0), tau=1.0)
+    spec = ShieldSpec(strong_jet=tall)
+    assert ShieldSpec.from_dict(spec.to_dict()) == spec
+    assert "strong_jet" not in ShieldSpec().to_dict()  # older entries stay as they were
+    for bad in (0.4, ShieldSpec(strong_jet=tall)):
+        with pytest.raises(ValueError, match=r"ShieldSpec.strong_jet = .*: must be None or a "
+                           "ShieldSpec without a strong_jet of its own"):
+            ShieldSpec(strong_jet=bad)
+    paper = {"force_model": "paper", "overlap": "paper", "torque_model": "paper",
+             "torque_sign": "paper"}
+    strong = {"jet": False, "bounded": True, "paper": True, "gpd": True, "omnidrones": True}
+    for law, want in strong.items():
+        params = paper if law == "paper" else {"force_model": law}
+        cfg = EnvConfig.from_kwargs(downwash_params=params)
+        assert cfg.strong_downwash is want, law
+        assert spec.for_config(cfg) is (tall if want else spec)
+    off = EnvConfig.from_kwargs(downwash=False, downwash_params={"force_model": "bounded"})
+    assert not off.strong_downwash and spec.for_config(off) is spec
+    # under the bounded law a pair 0.6 m apart, one above the other, each wishing to close
+    # it: the tall cylinder moves the wish, the default sphere (0.35 m) does not
+    start = [[0.0, 0.0, 1.0], [0.0, 0.0, 1.6]]
+    cfg = EnvConfig(start=start, goal=start, downwash_params={"force_model": "bounded"})
+    state = engine.reset(cfg, [np.random.default_rng(0)])
+    close = np.array([[[0.0, 0.0, 0.2], [0.0, 0.0, -0.2]]])
+    np.testing.assert_array_equal(shield_actions(cfg, state, close, ShieldSpec()), close)
+    moved = shield_actions(cfg, state, close, spec)
+    assert not np.array_equal(moved, close)
+    np.testing.assert_array_equal(moved, shield_actions(cfg, state, close, tall))
+    measured = replace(cfg, downwash_params=replace(cfg.downwash_params, force_model="jet"))
+    np.testing.assert_array_equal(shield_actions(measured, state, close, spec), close)
 
 
 def _pair(gap: float):
@@ -110,3 +145,25 @@ def test_committed_shield_model_reads_its_shield_and_flies_the_network_away_from
     assert 0 < kept.sum() < kept.size
     np.testing.assert_array_equal(a[0, kept], b[0, kept])
     assert not np.array_equal(a[0, ~kept], b[0, ~kept])
+
+
+def test_committed_strong_jet_model_is_the_shield_model_under_the_measured_jet():
+    """distilled_sets_shield_strong flies distilled_sets_shield bit for bit where the
+    downwash cannot out-push the vehicle, and its tall cylinder where it can."""
+    pytest.importorskip("stable_baselines3")
+    from dwenv.learned import SB3Policy
+
+    strong, shield = SB3Policy("distilled_sets_shield_strong"), SB3Policy("distilled_sets_shield")
+    assert strong.shield == ShieldSpec(strong_jet=ShieldSpec(Shape("cylinder", 0.4, 3.0), 1.0))
+    assert strong.handover == shield.handover and strong.residual is None
+    literal = {"force_model": "paper", "overlap": "paper", "torque_model": "paper",
+               "torque_sign": "paper"}
+    for params, same in (({}, True), (literal, False)):
+        cfg = EnvConfig.from_kwargs(scenario="paper", downwash_params=params)
+        state = engine.reset(cfg, [np.random.default_rng(300000)])
+        for p in (strong, shield):
+            p.reset(cfg, state)
+        for _ in range(3):
+            a, b = strong.act(cfg, state), shield.act(cfg, state)
+            assert np.array_equal(a, b) is same
+            state = engine.step(cfg, state, a, reward_fn=no_reward)[0]

@@ -170,6 +170,26 @@ def _out_dir(args: argparse.Namespace, command: str, label: str, *depends) -> Pa
     return Path("results") / f"{command}_{label}_{config_hash(*depends)}"
 
 
+def _planner_params(items: list[str] | None, flag: str) -> dict:
+    """A scripted planner's parameters by name from ``flag KEY=VALUE`` items (flat: the
+    fields of OrcaParams or FlockingParams; :func:`dwenv.policy.make_policy` checks them)."""
+    from dwenv.overrides import parse_sets
+
+    params = parse_sets(items, flag, example="arrived_share=1.0")
+    nested = sorted(k for k, v in params.items() if isinstance(v, dict))
+    if nested:
+        raise ValueError(f"{flag}: {nested} are not planner parameters (no dots: the fields "
+                         "of OrcaParams or FlockingParams, e.g. tau=0.8)")
+    return params
+
+
+def _planner_label(policy: str, params: dict) -> str:
+    """``policy``, with its planner parameters where it has any: ``orca (tau=0.8)``."""
+    if not params:
+        return policy
+    return f"{policy} ({', '.join(f'{k}={v}' for k, v in sorted(params.items()))})"
+
+
 def _policy_name(policy: str) -> str:
     return Path(policy[4:]).stem if policy.startswith("ppo:") else policy
 
@@ -189,8 +209,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from dwenv.policy import make_policy
 
     config = _eval_config(args)
-    res = evaluate(make_policy(args.policy, rule=args.planner_rule), config, args.episodes,
-                   args.seed, progress=not args.no_progress)
+    params = _planner_params(args.planner_set, "--planner-set")
+    res = evaluate(make_policy(args.policy, rule=args.planner_rule, params=params), config,
+                   args.episodes, args.seed, progress=not args.no_progress)
     print(f"{args.policy} on {config.scenario} ({config.shape}, r_alpha {config.r_alpha}, "
           f"h_alpha {config.h_alpha}), {args.episodes} episodes, seed {args.seed}; downwash "
           f"{config.downwash_params.force_model if config.downwash else 'off'}, vehicle "
@@ -198,9 +219,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
           f"{config.arrival_rule} within {config.arrival_tol} m")
     _print_aggregates(res.aggregates)
     extra = {"policy": args.policy, "episodes": args.episodes, "seed": args.seed,
-             "planner_rule": args.planner_rule, "argv": _argv(args)}
+             "planner_rule": args.planner_rule, "planner_params": params, "argv": _argv(args)}
     name = _policy_name(args.policy)
-    out = _out_dir(args, "eval", name, config, args.episodes, args.seed, args.planner_rule)
+    out = _out_dir(args, "eval", name, config, args.episodes, args.seed, args.planner_rule,
+                   *([params] if params else []))
     for path in res.save(out, f"eval_{name}_{config.shape}", extra=extra):
         print(f"wrote {path}")
     return 0
@@ -211,38 +233,46 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from dwenv.policy import make_policy
     from dwenv.provenance import provenance, write_json
 
-    if args.policy == args.against:
-        raise ValueError(f"--policy and --against are both {args.policy!r}: name two policies")
+    params = [_planner_params(args.planner_set, "--planner-set"),
+              _planner_params(args.against_set, "--against-set")]
+    if args.policy == args.against and params[0] == params[1]:
+        raise ValueError(f"--policy and --against are both {args.policy!r} with the same "
+                         "planner parameters: name two policies, or give one of them "
+                         "--planner-set / --against-set")
     config = _eval_config(args)
     print(f"on {config.scenario} ({config.shape}, r_alpha {config.r_alpha}, h_alpha "
           f"{config.h_alpha}), the same {args.episodes} episodes from seed {args.seed}; downwash "
           f"{config.downwash_params.force_model if config.downwash else 'off'}, vehicle "
           f"{config.vehicle_profile.name}, planner horizons {args.planner_rule}, arrival "
           f"{config.arrival_rule} within {config.arrival_tol} m")
-    results = {}
-    for policy in (args.policy, args.against):
-        results[policy] = evaluate(make_policy(policy, rule=args.planner_rule), config,
-                                   args.episodes, args.seed, progress=not args.no_progress,
-                                   desc=_policy_name(policy))
-        print(f"{policy}: ", end="")
-        _print_aggregates(results[policy].aggregates)
-    a, b = (results[p].records for p in (args.policy, args.against))
-    cmp = paired_comparison(a, b)
+    policies = (args.policy, args.against)
+    labels = [_planner_label(p, q) for p, q in zip(policies, params, strict=True)]
+    names = [_policy_name(p) for p in policies]
+    if names[0] == names[1]:
+        names[1] += "_against"
+    results = []
+    for policy, own, label, name in zip(policies, params, labels, names, strict=True):
+        results.append(evaluate(make_policy(policy, rule=args.planner_rule, params=own), config,
+                                args.episodes, args.seed, progress=not args.no_progress,
+                                desc=name))
+        print(f"{label}: ", end="")
+        _print_aggregates(results[-1].aggregates)
+    cmp = paired_comparison(results[0].records, results[1].records)
     lo, hi = cmp["difference_ci95"]
-    print(f"paired: {cmp['only_a']} episodes won only by {args.policy}, {cmp['only_b']} only "
-          f"by {args.against} ({cmp['both']} by both, {cmp['neither']} by neither); "
+    print(f"paired: {cmp['only_a']} episodes won only by {labels[0]}, {cmp['only_b']} only "
+          f"by {labels[1]} ({cmp['both']} by both, {cmp['neither']} by neither); "
           f"difference {100 * cmp['difference']:+.1f} points [{100 * lo:+.1f}, {100 * hi:+.1f}], "
           f"McNemar exact p = {cmp['p_value']:.3g}")
-    names = [_policy_name(p) for p in (args.policy, args.against)]
     out = _out_dir(args, "compare", "_vs_".join(names), config, args.episodes, args.seed,
-                   args.planner_rule)
-    for policy, name in zip((args.policy, args.against), names, strict=True):
-        for path in results[policy].save(out, f"eval_{name}_{config.shape}"):
+                   args.planner_rule, *([params] if any(params) else []))
+    for res, name in zip(results, names, strict=True):
+        for path in res.save(out, f"eval_{name}_{config.shape}"):
             print(f"wrote {path}")
     path = write_json(out / f"compare_{names[0]}_vs_{names[1]}_{config.shape}.json", {
         **provenance(config), "policy": args.policy, "against": args.against,
+        "planner_params": {"policy": params[0], "against": params[1]},
         "episodes": args.episodes, "seed": args.seed, "argv": _argv(args), "paired": cmp,
-        "aggregates": {p: r.aggregates for p, r in results.items()}})
+        "aggregates": {label: r.aggregates for label, r in zip(labels, results, strict=True)}})
     print(f"wrote {path}")
     return 0
 
@@ -502,6 +532,11 @@ def _add_eval_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--planner-rule", choices=("vehicle", "paper"), default="vehicle",
                    help="scripted planners' horizons: the vehicle's response time, or the "
                         "paper's (ORCA tau = r_alpha / V_max; Table 1) (default: %(default)s)")
+    p.add_argument("--planner-set", action="append", metavar="KEY=VALUE",
+                   help="a parameter of the scripted planner --policy names, by field name "
+                        "(OrcaParams for orca and orca_jet, FlockingParams for flocking; "
+                        "docs/BASELINES.md): --planner-set arrived_share=1.0 --planner-set "
+                        "tau=0.8; repeatable")
     _add_criterion_args(p, "latched")
     _add_override_args(p)
     p.add_argument("--out", default=None,
@@ -592,6 +627,9 @@ def build_parser() -> argparse.ArgumentParser:
                                        "the difference (McNemar)")
     p.add_argument("--against", required=True,
                    help="the policy to compare with (same names as --policy)")
+    p.add_argument("--against-set", action="append", metavar="KEY=VALUE",
+                   help="a parameter of the --against planner, as --planner-set is for "
+                        "--policy; repeatable")
     _add_eval_args(p)
     p.set_defaults(func=cmd_compare)
 

@@ -302,6 +302,17 @@ class EnvConfig:
         reach = jet_reach(p, self.a_max, self.quad.g)
         return Shape("cylinder", r_alpha=3.0 * p.r_uav, h_alpha=2.0 * max(reach, 2.0 * p.r_uav))
 
+    @functools.cached_property
+    def strong_downwash(self) -> bool:
+        """Whether the downwash in use can push a hovering UAV harder than ``a_max``: a
+        centred jet beats it within ``jet_reach(a_max) > 0`` of gap. False without
+        downwash and under the measured jet (its push never exceeds ``jet_efficiency g``
+        = 3.5 m/s^2 at hover); True under ``"bounded"`` and ``"paper"`` (0.84 m),
+        ``"gpd"`` (0.32 m) and ``"omnidrones"`` (1.34 m). A shield's ``strong_jet``
+        (:class:`dwenv.shield.ShieldSpec`) is flown where it is True."""
+        p = self.active_downwash
+        return p is not None and jet_reach(p, self.a_max, self.quad.g) > 0.0
+
     @property
     def response_time(self) -> float:
         """How long the vehicle needs to change its velocity, s: the planners' horizon

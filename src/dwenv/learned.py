@@ -17,14 +17,14 @@ from dwenv.validation import check_int
 def training_args(model_path) -> dict | None:
     """The ``train/ppo.py`` arguments a saved model was trained with, if they are beside it.
 
-    Looks for ``<model>.json``, then ``args.json`` in the model's folder and the one above
-    (``checkpoints/``); a file counts when it holds a ``scenario`` key.
+    Looks for ``<model>.json`` (a committed model's own, :func:`dwenv.models.describe`),
+    then ``args.json`` in the model's folder and the one above (``checkpoints/``); a file
+    counts when it holds a ``scenario`` key.
     """
-    from dwenv.models import resolve
+    from dwenv.models import describe
 
-    path = resolve(model_path)
-    for cand in (path.with_suffix(".json"), path.parent / "args.json",
-                 path.parent.parent / "args.json"):
+    own = describe(model_path)
+    for cand in (own, own.parent / "args.json", own.parent.parent / "args.json"):
         if cand.is_file():
             try:
                 data = json.loads(cand.read_text())
@@ -181,8 +181,9 @@ class SB3Policy:
 
             from dwenv.models import resolve
 
-            path = resolve(model if not isinstance(model, bytes) else model.decode())
-            args = training_args(path)
+            name = model if not isinstance(model, bytes) else model.decode()
+            path = resolve(name)
+            args = training_args(name)
             if residual is None:
                 residual = residual_spec(args)
             if observation is None:

@@ -28,15 +28,17 @@ def parse_value(text: str) -> Any:
         return text
 
 
-def parse_sets(items: list[str] | None, flag: str = "--set") -> dict[str, Any]:
-    """``["a=1", "b.c=x"]`` -> ``{"a": 1, "b": {"c": "x"}}``; errors name ``flag``."""
+def parse_sets(items: list[str] | None, flag: str = "--set",
+               example: str = "scenario_params.n_hover=5") -> dict[str, Any]:
+    """``["a=1", "b.c=x"]`` -> ``{"a": 1, "b": {"c": "x"}}``; errors name ``flag`` (and
+    show ``example``)."""
     out: dict[str, Any] = {}
     for item in items or []:
         key, sep, value = item.partition("=")
         key = key.strip()
         if not sep or not key:
             raise ValueError(f"{flag} {item!r}: expected KEY=VALUE, for example "
-                             f"{flag} scenario_params.n_hover=5")
+                             f"{flag} {example}")
         _put(out, key.split("."), parse_value(value.strip()), f"{flag} {item!r}")
     return out
 

@@ -20,6 +20,14 @@ m/s (0.31 m between centres at the closest) but touches at 0.75-1.5 m/s (0.22 m)
 1.26 s horizon it stays apart up to 1.0 m/s (0.36 m). The shorter horizon was kept
 because it succeeds more often on the paper scenario, where it filters less of the
 network's flight (docs/RL.md).
+
+What to keep apart depends on the force law. Under the measured jet a UAV can fly over
+another (the push never beats ``a_max``); under the paper's literal law one pass within
+0.5 m flips the UAV below (``dwenv overflight``). A spec's ``strong_jet`` is a second
+shield flown instead wherever the downwash in use can out-push the vehicle
+(``EnvConfig.strong_downwash``); the committed ``distilled_sets_shield_strong`` keeps an
+upright cylinder of 0.40 m by 3.0 m there, and flies ``distilled_sets_shield`` bit for
+bit under the measured jet.
 """
 
 from __future__ import annotations
@@ -46,12 +54,18 @@ class ShieldSpec:
         tau: ORCA's time horizon, s (> 0): how far ahead a closing pair is filtered.
         neighbor_dist: Neighbours are searched within this centre distance, m.
         max_neighbors: At most this many (nearest first) give a half-space.
+        strong_jet: The shield flown instead where the downwash in use can push a
+            hovering UAV harder than ``a_max`` (``EnvConfig.strong_downwash``: the
+            ``"bounded"`` and ``"paper"`` laws, not the measured jet), for example a tall
+            cylinder that keeps UAVs from flying over one another; ``None`` (default):
+            this shield under every law. It has no ``strong_jet`` of its own.
     """
 
     shape: Shape = Shape("sphere", 0.35)
     tau: float = 0.5
     neighbor_dist: float = 2.0
     max_neighbors: int = 10
+    strong_jet: ShieldSpec | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.shape, Shape):
@@ -59,20 +73,34 @@ class ShieldSpec:
         for name in ("tau", "neighbor_dist"):
             check_positive("ShieldSpec", name, getattr(self, name))
         check_int("ShieldSpec", "max_neighbors", self.max_neighbors, 1)
+        if self.strong_jet is not None and not (isinstance(self.strong_jet, ShieldSpec)
+                                                and self.strong_jet.strong_jet is None):
+            raise ValueError(f"ShieldSpec.strong_jet = {self.strong_jet!r}: must be None or a "
+                             "ShieldSpec without a strong_jet of its own")
+
+    def for_config(self, config) -> ShieldSpec:
+        """The shield flown under ``config``: ``strong_jet`` where its downwash is strong
+        (``config.strong_downwash``) and one is given, else this one."""
+        if self.strong_jet is not None and config.strong_downwash:
+            return self.strong_jet
+        return self
 
     @classmethod
     def from_dict(cls, data: dict) -> ShieldSpec:
         """From a model's ``"shield"`` entry: ``{"shape": {"kind", "r_alpha", "h_alpha"},
-        "tau", "neighbor_dist", "max_neighbors"}`` (absent keys: the defaults)."""
+        "tau", "neighbor_dist", "max_neighbors", "strong_jet": {...}}`` (absent keys: the
+        defaults; ``"strong_jet"`` an entry of the same kind, without its own)."""
         if not isinstance(data, dict):
             raise ValueError(f"shield = {data!r}: must be a dict with keys shape, tau, "
-                             "neighbor_dist, max_neighbors")
-        allowed = {"shape", "tau", "neighbor_dist", "max_neighbors"}
+                             "neighbor_dist, max_neighbors, strong_jet")
+        allowed = {"shape", "tau", "neighbor_dist", "max_neighbors", "strong_jet"}
         unknown = set(data) - allowed
         if unknown:
             raise ValueError(f"shield has unknown key(s) {sorted(unknown)}: allowed are "
                              f"{', '.join(sorted(allowed))}")
-        kw = {k: v for k, v in data.items() if k != "shape"}
+        kw = {k: v for k, v in data.items() if k not in ("shape", "strong_jet")}
+        if data.get("strong_jet") is not None:
+            kw["strong_jet"] = cls.from_dict(data["strong_jet"])
         if "shape" in data:
             shape = data["shape"]
             if not isinstance(shape, dict):
@@ -87,15 +115,20 @@ class ShieldSpec:
 
     def to_dict(self) -> dict:
         s = self.shape
-        return {"shape": {"kind": s.kind, "r_alpha": s.r_alpha, "h_alpha": s.h_alpha},
-                "tau": self.tau, "neighbor_dist": self.neighbor_dist,
-                "max_neighbors": self.max_neighbors}
+        out = {"shape": {"kind": s.kind, "r_alpha": s.r_alpha, "h_alpha": s.h_alpha},
+               "tau": self.tau, "neighbor_dist": self.neighbor_dist,
+               "max_neighbors": self.max_neighbors}
+        if self.strong_jet is not None:
+            out["strong_jet"] = self.strong_jet.to_dict()
+        return out
 
 
 def shield_actions(config, state, action: np.ndarray, spec: ShieldSpec) -> np.ndarray:
     """The actions flown: ``action`` (``(B, N, 3)``, normalised, in [-1, 1]) where its
     velocity wish keeps every ORCA half-space of ``spec``, ORCA's nearest velocity
-    tracked where it does not. Needs ``config.action_type == "acceleration"``."""
+    tracked where it does not (``spec.strong_jet`` in its place where the downwash is
+    strong, :meth:`ShieldSpec.for_config`). Needs ``config.action_type ==
+    "acceleration"``."""
     from dwenv.baselines.orca import orca_velocities
     from dwenv.policy import acceleration_to_action
 
@@ -108,6 +141,7 @@ def shield_actions(config, state, action: np.ndarray, spec: ShieldSpec) -> np.nd
     norm = np.linalg.norm(acc, axis=-1, keepdims=True)
     acc = acc * np.minimum(1.0, config.a_max / np.maximum(norm, 1e-300))  # as the env limits it
     wish = vel + acc / config.velocity_gain
+    spec = spec.for_config(config)
     new, _ = orca_velocities(state.uav.pos, vel, wish, spec.shape, UNBOUNDED, spec.tau,
                              spec.tau, spec.neighbor_dist, spec.max_neighbors, None,
                              state.neighbor_memo)
