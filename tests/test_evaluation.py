@@ -16,6 +16,11 @@ def test_wilson_interval_known_values():
     lo, hi = wilson_interval(44, 100)
     assert lo == pytest.approx(0.3467, abs=1e-4) and hi == pytest.approx(0.5377, abs=1e-4)
     assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
+    for n in (10, 100, 200, 300):  # it holds the proportion, rounding and all
+        for k in range(n + 1):
+            lo, hi = wilson_interval(k, n)
+            assert 0.0 <= lo <= k / n <= hi <= 1.0
+    assert wilson_interval(100, 100)[1] == 1.0  # 0.9999999999999999 before the snap
     m, lo, hi = mean_interval([1.0, 2.0, 3.0])
     assert m == 2.0 and hi - m == pytest.approx(1.96 / 3**0.5)
 

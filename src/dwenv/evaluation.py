@@ -29,14 +29,16 @@ def no_reward(config, prev, state, action, events) -> np.ndarray:
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95% Wilson score interval of a binomial proportion."""
+    """95% Wilson score interval of a binomial proportion. It holds the proportion itself
+    (the score interval always does; rounding alone could put 100 of 100's upper end at
+    0.9999999999999999, below it, and the plots' error bars would go negative)."""
     if n == 0:
         return (math.nan, math.nan)
     p = successes / n
     denom = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    return (min(max(0.0, centre - half), p), max(min(1.0, centre + half), p))
 
 
 def mean_interval(values, z: float = 1.96) -> tuple[float, float, float]:

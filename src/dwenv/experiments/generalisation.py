@@ -188,7 +188,10 @@ def save(rows: list[dict], cfg: GeneralisationConfig, out: str | Path) -> list[P
         for name, pts in series.items():
             ns = [p[0] for p in pts]
             ys = [100 * p[1] for p in pts]
-            err = [[100 * (p[1] - p[2][0]) for p in pts], [100 * (p[2][1] - p[1]) for p in pts]]
+            # at least 0: cells recorded before wilson_interval held its proportion may
+            # carry an upper end a rounding below 100%
+            err = [[max(0.0, 100 * (p[1] - p[2][0])) for p in pts],
+                   [max(0.0, 100 * (p[2][1] - p[1])) for p in pts]]
             ax.errorbar(ns, ys, yerr=err, marker="o", capsize=3, label=name)
         ax.set_title(f"density {rho:g} x the paper's")
         ax.set_xlabel("UAVs (half hovering, half crossing)")
