@@ -183,13 +183,6 @@ def _planner_params(items: list[str] | None, flag: str) -> dict:
     return params
 
 
-def _planner_label(policy: str, params: dict) -> str:
-    """``policy``, with its planner parameters where it has any: ``orca (tau=0.8)``."""
-    if not params:
-        return policy
-    return f"{policy} ({', '.join(f'{k}={v}' for k, v in sorted(params.items()))})"
-
-
 def _policy_name(policy: str) -> str:
     return Path(policy[4:]).stem if policy.startswith("ppo:") else policy
 
@@ -230,6 +223,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from dwenv.evaluation import evaluate, paired_comparison
+    from dwenv.overrides import labelled
     from dwenv.policy import make_policy
     from dwenv.provenance import provenance, write_json
 
@@ -246,7 +240,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
           f"{config.vehicle_profile.name}, planner horizons {args.planner_rule}, arrival "
           f"{config.arrival_rule} within {config.arrival_tol} m")
     policies = (args.policy, args.against)
-    labels = [_planner_label(p, q) for p, q in zip(policies, params, strict=True)]
+    labels = [labelled(p, q) for p, q in zip(policies, params, strict=True)]
     names = [_policy_name(p) for p in policies]
     if names[0] == names[1]:
         names[1] += "_against"

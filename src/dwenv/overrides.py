@@ -121,3 +121,23 @@ def build_config(base: dict | None = None, overrides: dict | None = None):
     kwargs = merge(base or {}, overrides or {})
     check_keys(kwargs)
     return EnvConfig(**kwargs)
+
+
+def flatten(tree: dict, prefix: str = "") -> dict:
+    """``{"a": {"b": 1}}`` -> ``{"a.b": 1}``, in the tree's order (TOML's dotted keys
+    arrive nested)."""
+    out = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            out.update(flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def labelled(name: str, overrides: dict) -> str:
+    """``name``, with the overrides (or planner parameters) it flies with where it has
+    any: ``orca (shape=cylinder, r_alpha=0.4)``, ``orca (tau=0.3)``."""
+    if not overrides:
+        return name
+    return f"{name} ({', '.join(f'{k}={v}' for k, v in flatten(overrides).items())})"

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from dwenv.curriculum import paper_mix
 from dwenv.evaluation import paired_comparison
-from dwenv.overrides import check_keys, merge
+from dwenv.overrides import check_keys, labelled, merge
 from dwenv.sweep.spec import Cell
 
 SIZES = (10, 20, 30)
@@ -64,10 +64,7 @@ class GeneralisationConfig:
     @property
     def label(self) -> str:
         """The policy's name, with its own overrides where it has any."""
-        if not self.policy_overrides:
-            return self.policy
-        flat = ", ".join(f"{k}={v}" for k, v in _flatten(self.policy_overrides))
-        return f"{self.policy} ({flat})"
+        return labelled(self.policy, self.policy_overrides)
 
     def cells(self) -> list[tuple[dict, Cell]]:
         """``(label, cell)`` per (N, density, policy), the policy first in each group."""
@@ -120,15 +117,6 @@ def run(cfg: GeneralisationConfig, out: str | Path, workers: int | None = 1,
                     "only_policy": cmp["only_a"], "only_against": cmp["only_b"],
                     "p_value": cmp["p_value"]})
     return rows
-
-
-def _flatten(tree: dict, prefix: str = ""):
-    """``(dotted key, value)`` pairs of a nested dict, in its order."""
-    for k, v in tree.items():
-        if isinstance(v, dict):
-            yield from _flatten(v, f"{prefix}{k}.")
-        else:
-            yield f"{prefix}{k}", v
 
 
 def format_table(rows: list[dict]) -> str:

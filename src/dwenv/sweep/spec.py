@@ -33,7 +33,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dwenv.overrides import build_config, merge
+from dwenv.overrides import build_config, flatten, merge
 from dwenv.policy import PLANNER_RULES
 from dwenv.provenance import config_hash, config_record
 
@@ -49,17 +49,6 @@ def _nest(flat: dict) -> dict:
         for part in parts[:-1]:
             node = node.setdefault(part, {})
         node[parts[-1]] = value
-    return out
-
-
-def _flatten(tree: dict, prefix: str = "") -> dict:
-    """``{"a": {"b": 1}}`` -> ``{"a.b": 1}`` (TOML's dotted keys arrive nested)."""
-    out = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            out.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
     return out
 
 
@@ -96,7 +85,7 @@ class Cell:
     def label(self) -> dict:
         """The cell's varying settings, flat (``{"policy": ..., "r_alpha": ...}``)."""
         return {"policy": self.policy, "planner_rule": self.planner_rule,
-                **_flatten(self.overrides), **{f"planner.{k}": v for k, v in self.planner.items()}}
+                **flatten(self.overrides), **{f"planner.{k}": v for k, v in self.planner.items()}}
 
 
 @dataclass(frozen=True)
@@ -141,8 +130,8 @@ class SweepSpec:
         return cls(episodes=data.get("episodes", cls.episodes), seed=data.get("seed", cls.seed),
                    policies=policies, planner_rule=data.get("planner_rule", cls.planner_rule),
                    chunk=data.get("chunk", cls.chunk), base=dict(data.get("base", {})),
-                   grid=tuple(_flatten(g) for g in grid),
-                   cells=tuple(_flatten(c) for c in data.get("cells", ())))
+                   grid=tuple(flatten(g) for g in grid),
+                   cells=tuple(flatten(c) for c in data.get("cells", ())))
 
     def expand(self) -> list[Cell]:
         """Every cell, in the spec's order, each once (the first of any equal ones)."""

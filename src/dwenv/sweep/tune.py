@@ -21,10 +21,10 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dwenv.overrides import merge
+from dwenv.overrides import flatten, merge
 from dwenv.policy import PLANNER_RULES
 from dwenv.provenance import dumps, provenance, write_json
-from dwenv.sweep.spec import Cell, _flatten, _nest
+from dwenv.sweep.spec import Cell, _nest
 
 PAPER_SHAPES = (("sphere", 0.45, 1.2), ("sphere", 0.50, 1.2), ("cylinder", 0.45, 1.2),
                 ("cylinder", 0.50, 1.2))
@@ -83,7 +83,7 @@ class TuneConfig:
                 raise ValueError(f"space[{key!r}] = {rng!r}: low must be below high")
 
     def search_space(self) -> dict:
-        space = dict(DEFAULT_SPACE) if not self.space else dict(_flatten(self.space))
+        space = dict(DEFAULT_SPACE) if not self.space else dict(flatten(self.space))
         if self.shape == "sphere":
             space.pop("h_alpha", None)
         return space
