@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 
+from dwenv.compensation import PushCompensation, compensate
 from dwenv.core.observation import NEIGHBOR_FEATURES, SELF_FEATURES, observe
 from dwenv.handover import HandoverSpec, blend
 from dwenv.residual import ResidualSpec, augment, combine
@@ -57,6 +58,14 @@ def shield_spec(args: dict | None) -> ShieldSpec | None:
     if not args or not args.get("shield"):
         return None
     return ShieldSpec.from_dict(args["shield"])
+
+
+def compensation_spec(args: dict | None) -> PushCompensation | None:
+    """The push compensation over a model's actions (:mod:`dwenv.compensation`): the
+    ``"compensation"`` entry of its training arguments; ``None`` where there is none."""
+    if not args or not args.get("compensation"):
+        return None
+    return PushCompensation.from_dict(args["compensation"])
 
 
 def handover_spec(args: dict | None) -> HandoverSpec | None:
@@ -163,12 +172,17 @@ class SB3Policy:
         shield: An ORCA filter over the model's own actions (:mod:`dwenv.shield`),
             applied before the handover's blend. For a path it defaults to the
             ``"shield"`` entry of the training arguments (none where they have none).
+        compensation: Push compensation (:mod:`dwenv.compensation`) over the actions
+            flown, at every control step (also between the model's decisions), after the
+            shield and the handover. For a path it defaults to the ``"compensation"``
+            entry of the training arguments (none where they have none).
     """
 
     def __init__(self, model, deterministic: bool = True,
                  residual: ResidualSpec | None = None, observation: dict | None = None,
                  action_repeat: int | None = None, handover: HandoverSpec | None = None,
-                 shield: ShieldSpec | None = None):
+                 shield: ShieldSpec | None = None,
+                 compensation: PushCompensation | None = None):
         import torch
 
         # One thread: a small MLP's inference is faster so on 2-vCPU machines, and
@@ -194,6 +208,8 @@ class SB3Policy:
                 handover = handover_spec(args)
             if shield is None:
                 shield = shield_spec(args)
+            if compensation is None:
+                compensation = compensation_spec(args)
             model = PPO.load(path, device="cpu")
         unknown = set(observation or {}) - set(OBSERVATION_FIELDS)
         if unknown:
@@ -223,6 +239,10 @@ class SB3Policy:
             raise ValueError(f"SB3Policy shield = {shield!r}: must be a "
                              "dwenv.shield.ShieldSpec or None")
         self.shield = shield
+        if compensation is not None and not isinstance(compensation, PushCompensation):
+            raise ValueError(f"SB3Policy compensation = {compensation!r}: must be a "
+                             "dwenv.compensation.PushCompensation or None")
+        self.compensation = compensation
         # (env config, model's config, residual planner's config, handover planner's config)
         self._for = (None, None, None, None)
 
@@ -283,12 +303,17 @@ class SB3Policy:
         new = state.steps % (self.action_repeat or config.action_repeat) == 0
         held = self._held
         if held is not None and held.shape[:2] == state.uav.pos.shape[:2] and not new.any():
-            return held
+            return self._compensated(config, state, held)
         fresh = self._decide(config, state)
         if held is not None and held.shape == fresh.shape and not new.all():
             fresh = np.where(new[:, None, None], fresh, held)
         self._held = fresh
-        return fresh
+        return self._compensated(config, state, fresh)
+
+    def _compensated(self, config, state, action: np.ndarray) -> np.ndarray:
+        if self.compensation is None:
+            return action
+        return compensate(config, state, action, self.compensation)
 
     def _decide(self, config, state) -> np.ndarray:
         obs_config, base_config, land_config = self._configs(config)
