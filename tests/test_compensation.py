@@ -105,3 +105,38 @@ def test_committed_model_is_the_strong_jet_model_where_no_push_exceeds_its_thres
             state = engine.step(cfg, state, a, reward_fn=no_reward)[0]
         crashed[name] = bool(state.stats.ground[0].any())
     assert crashed == {"comp": False, "strong": True}
+
+
+def test_any_policy_takes_compensation_as_a_planner_parameter():
+    from dwenv.compensation import Compensated
+    from dwenv.policy import make_policy
+
+    cfg, state = _pushed_pair()
+    plain = make_policy("orca_jet", params={"tau": 0.8})
+    wrapped = make_policy("orca_jet", params={"tau": 0.8, "compensation": 1.0})
+    assert isinstance(wrapped, Compensated) and wrapped.spec == PushCompensation(1.0)
+    assert wrapped.policy.params == plain.params  # the other parameters reach the planner
+    for p in (plain, wrapped):
+        p.reset(cfg, state)
+    own = plain.act(cfg, state)
+    np.testing.assert_array_equal(wrapped.act(cfg, state),
+                                  compensate(cfg, state, own, PushCompensation(1.0)))
+    assert make_policy("nav", params={"compensation": {"threshold": 0.5, "gain": 0.8}}).spec \
+        == PushCompensation(0.5, 0.8)
+    for bad in ("1", True, [1.0]):
+        with pytest.raises(ValueError, match=r"compensation = .*: must be a threshold"):
+            make_policy("orca", params={"compensation": bad})
+    with pytest.raises(ValueError, match="PushCompensation.threshold = -1.0"):
+        make_policy("orca", params={"compensation": -1.0})
+    with pytest.raises(ValueError, match=r"policy 'nav' takes no planner parameters"):
+        make_policy("nav", params={"tau": 0.8, "compensation": 1.0})
+
+    class Bare:  # a policy without compact(keep): the wrapper has none either
+        def reset(self, config, state):
+            pass
+
+        def act(self, config, state):
+            return np.zeros(state.uav.pos.shape)
+
+    assert not hasattr(Compensated(Bare(), PushCompensation()), "compact")
+    assert hasattr(wrapped, "compact")

@@ -159,3 +159,22 @@ def test_cli_planner_parameters_reach_the_planner_and_are_recorded(tmp_path, cap
     assert main(["eval", "--policy", "orca", "--planner-set", "a.b=1", *base]) == 2
     assert "not planner parameters" in capsys.readouterr().err
     assert main(["compare", "--policy", "orca", "--against", "orca", *base]) == 2
+
+
+def test_cli_compensation_over_a_planner_changes_pushed_flights_only(tmp_path, capsys):
+    """``--planner-set compensation=T`` wraps any policy: without downwash nothing is
+    pushed, so its episodes are the planner's own, bit for bit."""
+    from dwenv.cli import main
+
+    base = ["--episodes", "3", "--max-time", "3", "--no-progress", "--scenario", "swap",
+            "--set", "downwash=false"]
+    assert main(["compare", "--policy", "orca_jet", "--against", "orca_jet", "--planner-set",
+                 "compensation=1.0", *base, "--out", str(tmp_path / "c")]) == 0
+    out = capsys.readouterr().out
+    assert "orca_jet (compensation=1.0): success" in out
+    assert "0 episodes won only by" in out and ", 0 only by" in out
+    rows = [(tmp_path / "c" / f"eval_{n}_sphere_episodes.csv").read_text()
+            for n in ("orca_jet", "orca_jet_against")]
+    assert rows[0] == rows[1]
+    assert main(["eval", "--policy", "nav", "--planner-set", "compensation=x", *base]) == 2
+    assert "compensation = 'x': must be a threshold" in capsys.readouterr().err

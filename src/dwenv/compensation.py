@@ -74,6 +74,42 @@ class PushCompensation:
         return {"threshold": self.threshold, "gain": self.gain, "sink_gain": self.sink_gain,
                 "below": self.below}
 
+    @classmethod
+    def from_value(cls, value) -> PushCompensation:
+        """From a planner parameter: a threshold (m/s^2, the other fields their defaults)
+        or a dict as :meth:`from_dict` takes."""
+        if isinstance(value, dict):
+            return cls.from_dict(value)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"compensation = {value!r}: must be a threshold in m/s^2 (a "
+                             "number >= 0) or a dict with keys below, gain, sink_gain, "
+                             "threshold")
+        return cls(threshold=float(value))
+
+
+class Compensated:
+    """Any :class:`dwenv.policy.Policy` with push compensation over its actions
+    (``make_policy(name, params={"compensation": 1.0})``; ``dwenv eval --planner-set
+    compensation=1.0``)."""
+
+    def __init__(self, policy, spec: PushCompensation):
+        if not isinstance(spec, PushCompensation):
+            raise ValueError(f"Compensated spec = {spec!r}: must be a PushCompensation")
+        self.policy = policy
+        self.spec = spec
+
+    def reset(self, config, state) -> None:
+        self.policy.reset(config, state)
+
+    def act(self, config, state) -> np.ndarray:
+        return compensate(config, state, self.policy.act(config, state), self.spec)
+
+    @property
+    def compact(self):
+        """The wrapped policy's ``compact(keep)``; absent (``AttributeError``) where it has
+        none, so that the evaluator keeps the whole batch for it."""
+        return self.policy.compact
+
 
 def compensate(config, state, action: np.ndarray, spec: PushCompensation) -> np.ndarray:
     """The actions flown: ``action`` (``(B, N, 3)``, normalised) with the felt pushes of

@@ -91,14 +91,22 @@ def make_policy(name: str, rule: str = "vehicle", params: dict | None = None) ->
 
     ``params`` sets planner parameters by name (a sweep's or the shape tuner's):
     ``OrcaParams`` fields for ``orca``/``orca_jet`` (``{"tau": 0.8}``), ``FlockingParams``
-    fields for ``flocking`` (laid over the ones derived from the config).
+    fields for ``flocking`` (laid over the ones derived from the config). Any policy also
+    takes ``"compensation"``: push compensation over its actions
+    (:mod:`dwenv.compensation`), a threshold in m/s^2 or a dict of
+    :class:`~dwenv.compensation.PushCompensation` fields.
     """
     if rule not in PLANNER_RULES:
         raise ValueError(f"rule = {rule!r}: must be one of {PLANNER_RULES}")
     params = dict(params or {})
+    if "compensation" in params:
+        from dwenv.compensation import Compensated, PushCompensation
+
+        spec = PushCompensation.from_value(params.pop("compensation"))
+        return Compensated(make_policy(name, rule, params), spec)
     if params and name not in ("orca", "orca_jet", "flocking"):
         raise ValueError(f"policy {name!r} takes no planner parameters (got {sorted(params)}); "
-                         "only orca, orca_jet and flocking do")
+                         "only orca, orca_jet and flocking do (any policy takes compensation)")
     if name.startswith("ppo:"):
         from dwenv.learned import SB3Policy
 
