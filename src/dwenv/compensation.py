@@ -4,7 +4,7 @@ A learned policy reads the jets above it from its observation and answers them t
 its network, late where its training saw few strong pushes: in the paper scenario under
 the measured jet a hovering UAV that a crossing one passes 0.3 m above feels up to 4.5
 m/s^2 from two stacked jets, sinks at 1 m/s before its action turns upward, and meets the
-ground 1.7 m below (docs/RL.md, "Push compensation"). The compensation adds the felt
+ground 1.1 m below (docs/RL.md, "Push compensation"). The compensation adds the felt
 push to the UAV's vertical command, as a disturbance observer on the vehicle would (an
 accelerometer measures the push: it is a non-gravitational force; here it is the
 downwash the UAV felt in the last step, ``EnvState.dw_lin``), wherever that push exceeds
@@ -34,7 +34,7 @@ class PushCompensation:
 
     Attributes:
         threshold: A UAV whose felt downward push exceeds this (m/s^2, >= 0) climbs
-            against it; the network answers weaker ones itself.
+            against it; the policy answers weaker ones itself.
         gain: The share of the felt push added to the vertical command (> 0; 1: all).
         sink_gain: Extra upward command per m/s of sinking, 1/s (>= 0).
         below: Compensate only below this height above the ground, m; ``None`` (default):
