@@ -13,6 +13,7 @@ from dwenv.residual import ResidualSpec, augment, combine
 from dwenv.shapes import Shape
 from dwenv.shield import ShieldSpec, shield_actions
 from dwenv.validation import check_int
+from dwenv.yielding import GoalYield, yield_actions
 
 
 def training_args(model_path) -> dict | None:
@@ -66,6 +67,14 @@ def compensation_spec(args: dict | None) -> PushCompensation | None:
     if not args or not args.get("compensation"):
         return None
     return PushCompensation.from_dict(args["compensation"])
+
+
+def goal_yield_spec(args: dict | None) -> GoalYield | None:
+    """When a model's arrived UAVs step aside for travelling ones (:mod:`dwenv.yielding`):
+    the ``"goal_yield"`` entry of its training arguments; ``None`` where there is none."""
+    if not args or not args.get("goal_yield"):
+        return None
+    return GoalYield.from_dict(args["goal_yield"])
 
 
 def handover_spec(args: dict | None) -> HandoverSpec | None:
@@ -172,6 +181,9 @@ class SB3Policy:
         shield: An ORCA filter over the model's own actions (:mod:`dwenv.shield`),
             applied before the handover's blend. For a path it defaults to the
             ``"shield"`` entry of the training arguments (none where they have none).
+        goal_yield: Arrived UAVs over a travelling UAV's goal step aside
+            (:mod:`dwenv.yielding`), after the handover's blend, through the shield. For a
+            path it defaults to the ``"goal_yield"`` entry of the training arguments.
         compensation: Push compensation (:mod:`dwenv.compensation`) over the actions
             flown, at every control step (also between the model's decisions), after the
             shield and the handover. For a path it defaults to the ``"compensation"``
@@ -182,7 +194,8 @@ class SB3Policy:
                  residual: ResidualSpec | None = None, observation: dict | None = None,
                  action_repeat: int | None = None, handover: HandoverSpec | None = None,
                  shield: ShieldSpec | None = None,
-                 compensation: PushCompensation | None = None):
+                 compensation: PushCompensation | None = None,
+                 goal_yield: GoalYield | None = None):
         import torch
 
         # One thread: a small MLP's inference is faster so on 2-vCPU machines, and
@@ -210,6 +223,8 @@ class SB3Policy:
                 shield = shield_spec(args)
             if compensation is None:
                 compensation = compensation_spec(args)
+            if goal_yield is None:
+                goal_yield = goal_yield_spec(args)
             model = PPO.load(path, device="cpu")
         unknown = set(observation or {}) - set(OBSERVATION_FIELDS)
         if unknown:
@@ -243,6 +258,10 @@ class SB3Policy:
             raise ValueError(f"SB3Policy compensation = {compensation!r}: must be a "
                              "dwenv.compensation.PushCompensation or None")
         self.compensation = compensation
+        if goal_yield is not None and not isinstance(goal_yield, GoalYield):
+            raise ValueError(f"SB3Policy goal_yield = {goal_yield!r}: must be a "
+                             "dwenv.yielding.GoalYield or None")
+        self.goal_yield = goal_yield
         # (env config, model's config, residual planner's config, handover planner's config)
         self._for = (None, None, None, None)
 
@@ -337,4 +356,6 @@ class SB3Policy:
             act = shield_actions(config, state, act, self.shield)
         if self._lander is not None:
             act = blend(act, self._lander.act(land_config, state), self.handover.weight(state))
+        if self.goal_yield is not None:
+            act = yield_actions(config, state, act, self.goal_yield, self.shield)
         return act

@@ -27,7 +27,7 @@ another (the push never beats ``a_max``); under the paper's literal law one pass
 shield flown instead wherever the downwash in use can out-push the vehicle
 (``EnvConfig.strong_downwash``); the committed ``distilled_sets_shield_strong`` keeps an
 upright cylinder of 0.40 m by 3.0 m there, and flies ``distilled_sets_shield`` bit for
-bit under the measured jet (``distilled_sets_shield_comp``, model (a), adds push
+bit under the measured jet (``distilled_sets_shield_comp`` adds push
 compensation: :mod:`dwenv.compensation`).
 """
 

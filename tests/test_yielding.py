@@ -1,0 +1,94 @@
+"""Goal yielding: an arrived UAV over a travelling UAV's goal steps aside, nobody else."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dwenv import EnvConfig
+from dwenv.core import engine
+from dwenv.evaluation import no_reward
+from dwenv.yielding import GoalYield, yield_actions, yielding
+
+
+def test_spec_validation_names_the_bad_value_and_the_dict_form_round_trips():
+    for name in ("radius", "reach", "gain"):
+        for bad in (0.0, -1.0, float("nan"), True):
+            with pytest.raises(ValueError, match=rf"GoalYield.{name} = .*: must be finite "
+                               "and > 0"):
+                GoalYield(**{name: bad})
+    with pytest.raises(ValueError, match=r"GoalYield.margin = -0.1: must be finite and >= 0"):
+        GoalYield(margin=-0.1)
+    spec = GoalYield(0.4, 0.8, 1.5, 0.0)
+    assert GoalYield.from_dict(spec.to_dict()) == spec
+    assert GoalYield.from_dict({}) == GoalYield()
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['r'\]"):
+        GoalYield.from_dict({"r": 0.5})
+    with pytest.raises(ValueError, match="goal_yield = 1: must be a dict"):
+        GoalYield.from_dict(1)
+
+
+def _scene(b_goal, b_start):
+    """UAV 0 hovers at its goal (arrived from the start) 1.6 m up; UAV 1 travels from
+    ``b_start`` to ``b_goal``; UAV 2 hovers far away."""
+    start = [[0.0, 0.0, 1.6], b_start, [3.0, 3.0, 1.6]]
+    goal = [[0.0, 0.0, 1.6], b_goal, [3.0, 3.0, 1.6]]
+    cfg = EnvConfig(start=start, goal=goal, downwash=False)
+    return cfg, engine.reset(cfg, [np.random.default_rng(0)])
+
+
+def test_an_arrived_uav_over_a_travellers_goal_steps_straight_away_from_it():
+    cfg, state = _scene([0.35, 0.0, 1.0], [1.0, 0.0, 1.0])
+    assert state.arrived[0].tolist() == [True, False, True]
+    who, covered = yielding(state, GoalYield())
+    assert who[0].tolist() == [True, False, False]
+    np.testing.assert_array_equal(covered[0, 0], [0.35, 0.0, 1.0])
+    action = np.full((1, 3, 3), 0.1)
+    out = yield_actions(cfg, state, action, GoalYield())
+    np.testing.assert_array_equal(out[0, 1:], action[0, 1:])  # the others: bit for bit
+    # at rest, 0.35 m from the goal, to go to 0.55 m: away along -x at its own height
+    want = cfg.velocity_gain * GoalYield().gain * 0.2 / cfg.a_max
+    np.testing.assert_allclose(out[0, 0], [-min(want, 1.0), 0.0, 0.0], atol=1e-12)
+    # through a shield: the step aside may be filtered, the others stay as they were
+    from dwenv.shield import ShieldSpec
+
+    shielded = yield_actions(cfg, state, action, GoalYield(), ShieldSpec())
+    np.testing.assert_array_equal(shielded[0, 1:], action[0, 1:])
+    # no yielding when the traveller is beyond reach, the goal not below the arrived UAV,
+    # or the goal beyond the radius
+    for b_goal, b_start, spec in (([0.35, 0.0, 1.0], [1.5, 0.0, 1.0], GoalYield()),
+                                  ([0.35, 0.0, 1.8], [1.0, 0.0, 1.8], GoalYield()),
+                                  ([0.35, 0.0, 1.0], [1.0, 0.0, 1.0], GoalYield(radius=0.3))):
+        cfg, state = _scene(b_goal, b_start)
+        assert not yielding(state, spec)[0].any()
+        np.testing.assert_array_equal(yield_actions(cfg, state, action, spec), action)
+
+
+def test_committed_model_yields_where_the_comp_model_stays_stuck():
+    """distilled_sets_shield_comp_yield is distilled_sets_shield_comp with goal yielding:
+    the same actions wherever no arrived UAV covers a travelling one's goal, and in the
+    validation episode (seed 100156) where the latter's UAV 19 never reaches its goal (an
+    arrived UAV hovers 0.35 m beside and 0.64 m above it) it does."""
+    pytest.importorskip("stable_baselines3")
+    from dwenv.learned import SB3Policy
+
+    mine, comp = SB3Policy("distilled_sets_shield_comp_yield"), SB3Policy("distilled_sets_shield_comp")
+    assert mine.goal_yield == GoalYield()
+    assert (mine.shield, mine.handover, mine.compensation) == (
+        comp.shield, comp.handover, comp.compensation)
+    cfg = EnvConfig(scenario="paper")
+    reached = {}
+    for name, policy in (("yield", mine), ("comp", comp)):
+        state = engine.reset(cfg, [np.random.default_rng(100156)])
+        policy.reset(cfg, state)
+        twin = SB3Policy("distilled_sets_shield_comp")  # over the same states
+        twin.reset(cfg, state)
+        while not state.done[0]:
+            a = policy.act(cfg, state)
+            other = twin.act(cfg, state)
+            if name == "yield":
+                keep = ~yielding(state, mine.goal_yield)[0][0]
+                np.testing.assert_array_equal(a[0, keep], other[0, keep])
+            state = engine.step(cfg, state, a, reward_fn=no_reward)[0]
+        reached[name] = bool(state.arrived[0, 19])
+    assert reached == {"yield": True, "comp": False}
