@@ -23,26 +23,19 @@ def _pushed_pair(**config):
     return cfg, state
 
 
-def test_spec_validation_names_the_bad_value_and_the_dict_form_round_trips():
-    for bad in (-0.1, float("nan"), float("inf"), "1"):
-        with pytest.raises(ValueError, match=r"PushCompensation.threshold = .*: must be "
-                           "finite and >= 0"):
+def test_spec_validation_names_the_bad_value():
+    for bad in (-0.1, float("nan"), float("inf"), "1", True):
+        with pytest.raises(ValueError, match=r"PushCompensation.threshold = .*: must be a "
+                           "finite number >= 0"):
             PushCompensation(threshold=bad)
     for bad in (0.0, -1.0, float("nan")):
-        with pytest.raises(ValueError, match=r"PushCompensation.gain = .*: must be finite "
-                           "and > 0"):
+        with pytest.raises(ValueError, match=r"PushCompensation.gain = .*: must be a finite "
+                           "number > 0"):
             PushCompensation(gain=bad)
     with pytest.raises(ValueError, match="PushCompensation.sink_gain = -1"):
         PushCompensation(sink_gain=-1)
     with pytest.raises(ValueError, match="PushCompensation.below = 0"):
         PushCompensation(below=0)
-    spec = PushCompensation(0.5, 0.8, 2.0, 0.7)
-    assert PushCompensation.from_dict(spec.to_dict()) == spec
-    assert PushCompensation.from_dict({}) == PushCompensation()
-    with pytest.raises(ValueError, match=r"unknown key\(s\) \['altitude'\]"):
-        PushCompensation.from_dict({"altitude": 0.7})
-    with pytest.raises(ValueError, match="compensation = 1: must be a dict"):
-        PushCompensation.from_dict(1)
 
 
 def test_a_pushed_uav_climbs_against_its_push_and_the_others_keep_their_action():
@@ -80,7 +73,7 @@ def test_compensation_needs_acceleration_actions():
                    PushCompensation())
 
 
-def test_committed_model_is_the_strong_jet_model_where_no_push_exceeds_its_threshold():
+def test_committed_model_is_the_strong_jet_model_where_no_push_exceeds_its_threshold(beside):
     """distilled_sets_shield_comp is distilled_sets_shield_strong with push compensation:
     the same actions while no UAV feels more than 1 m/s^2, and on the validation episode
     where the latter's hovering UAV 2 is pushed into the ground (seed 100108, 2.75 s) it
@@ -94,15 +87,8 @@ def test_committed_model_is_the_strong_jet_model_where_no_push_exceeds_its_thres
     cfg = EnvConfig(scenario="paper")
     crashed = {}
     for name, policy in (("comp", comp), ("strong", strong)):
-        state = engine.reset(cfg, [np.random.default_rng(100108)])
-        policy.reset(cfg, state)
-        twin = SB3Policy("distilled_sets_shield_strong")  # over the same states
-        twin.reset(cfg, state)
-        while not state.done[0] and state.t[0] < 3.0:
-            a = policy.act(cfg, state)
-            quiet = -state.dw_lin[0, :, 2] <= 1.0
-            np.testing.assert_array_equal(a[0, quiet], twin.act(cfg, state)[0, quiet])
-            state = engine.step(cfg, state, a, reward_fn=no_reward)[0]
+        state = beside(cfg, 100108, policy, SB3Policy("distilled_sets_shield_strong"),
+                       lambda s: -s.dw_lin[0, :, 2] <= 1.0, until=3.0)
         crashed[name] = bool(state.stats.ground[0].any())
     assert crashed == {"comp": False, "strong": True}
 

@@ -6,26 +6,34 @@ import numpy as np
 import pytest
 
 from dwenv import EnvConfig
+from dwenv.compensation import PushCompensation
 from dwenv.core import engine
-from dwenv.evaluation import no_reward
 from dwenv.yielding import GoalYield, yield_actions, yielding
 
 
-def test_spec_validation_names_the_bad_value_and_the_dict_form_round_trips():
+def test_spec_validation_names_the_bad_value():
     for name in ("radius", "reach", "gain"):
         for bad in (0.0, -1.0, float("nan"), True):
-            with pytest.raises(ValueError, match=rf"GoalYield.{name} = .*: must be finite "
-                               "and > 0"):
+            with pytest.raises(ValueError, match=rf"GoalYield.{name} = .*: must be a finite "
+                               "number > 0"):
                 GoalYield(**{name: bad})
-    with pytest.raises(ValueError, match=r"GoalYield.margin = -0.1: must be finite and >= 0"):
+    with pytest.raises(ValueError, match=r"GoalYield.margin = -0.1: must be a finite number >= 0"):
         GoalYield(margin=-0.1)
-    spec = GoalYield(0.4, 0.8, 1.5, 0.0)
-    assert GoalYield.from_dict(spec.to_dict()) == spec
-    assert GoalYield.from_dict({}) == GoalYield()
-    with pytest.raises(ValueError, match=r"unknown key\(s\) \['r'\]"):
-        GoalYield.from_dict({"r": 0.5})
-    with pytest.raises(ValueError, match="goal_yield = 1: must be a dict"):
-        GoalYield.from_dict(1)
+
+
+@pytest.mark.parametrize(("cls", "entry", "spec"), [
+    (GoalYield, "goal_yield", GoalYield(0.4, 0.8, 1.5, 0.0)),
+    (PushCompensation, "compensation", PushCompensation(0.5, 0.8, 2.0, 0.7)),
+])
+def test_model_entries_round_trip_and_refuse_unknown_keys(cls, entry, spec):
+    """A model json's ``"goal_yield"`` and ``"compensation"`` entries
+    (``dwenv.validation.check_entry``, as the shield's and the handover's)."""
+    assert cls.from_dict(spec.to_dict()) == spec
+    assert cls.from_dict({}) == cls()
+    with pytest.raises(ValueError, match=rf"{entry} has unknown key\(s\) \['r'\]: allowed are"):
+        cls.from_dict({"r": 0.5})
+    with pytest.raises(ValueError, match=f"{entry} = 1: must be a dict with keys"):
+        cls.from_dict(1)
 
 
 def _scene(b_goal, b_start):
@@ -64,7 +72,7 @@ def test_an_arrived_uav_over_a_travellers_goal_steps_straight_away_from_it():
         np.testing.assert_array_equal(yield_actions(cfg, state, action, spec), action)
 
 
-def test_committed_model_yields_where_the_comp_model_stays_stuck():
+def test_committed_model_yields_where_the_comp_model_stays_stuck(beside):
     """distilled_sets_shield_comp_yield is distilled_sets_shield_comp with goal yielding:
     the same actions wherever no arrived UAV covers a travelling one's goal, and in the
     validation episode (seed 100156) where the latter's UAV 19 never reaches its goal (an
@@ -79,16 +87,7 @@ def test_committed_model_yields_where_the_comp_model_stays_stuck():
     cfg = EnvConfig(scenario="paper")
     reached = {}
     for name, policy in (("yield", mine), ("comp", comp)):
-        state = engine.reset(cfg, [np.random.default_rng(100156)])
-        policy.reset(cfg, state)
-        twin = SB3Policy("distilled_sets_shield_comp")  # over the same states
-        twin.reset(cfg, state)
-        while not state.done[0]:
-            a = policy.act(cfg, state)
-            other = twin.act(cfg, state)
-            if name == "yield":
-                keep = ~yielding(state, mine.goal_yield)[0][0]
-                np.testing.assert_array_equal(a[0, keep], other[0, keep])
-            state = engine.step(cfg, state, a, reward_fn=no_reward)[0]
+        state = beside(cfg, 100156, policy, SB3Policy("distilled_sets_shield_comp"),
+                       lambda s: ~yielding(s, mine.goal_yield)[0][0])
         reached[name] = bool(state.arrived[0, 19])
     assert reached == {"yield": True, "comp": False}

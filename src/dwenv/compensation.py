@@ -20,12 +20,16 @@ flies above ``below``, keeps its action bit for bit.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from dwenv.validation import check_optional_positive
+from dwenv.validation import (
+    check_entry,
+    check_non_negative,
+    check_optional_positive,
+    check_positive,
+)
 
 
 @dataclass(frozen=True)
@@ -48,27 +52,16 @@ class PushCompensation:
 
     def __post_init__(self) -> None:
         own = "PushCompensation"
-        for name, lo in (("threshold", 0.0), ("sink_gain", 0.0)):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= lo):
-                raise ValueError(f"{own}.{name} = {value!r}: must be finite and >= {lo}")
-        if not (isinstance(self.gain, (int, float)) and math.isfinite(self.gain)
-                and self.gain > 0.0):
-            raise ValueError(f"{own}.gain = {self.gain!r}: must be finite and > 0")
+        check_non_negative(own, "threshold", self.threshold)
+        check_positive(own, "gain", self.gain)
+        check_non_negative(own, "sink_gain", self.sink_gain)
         check_optional_positive(own, "below", self.below)
 
     @classmethod
     def from_dict(cls, data: dict) -> PushCompensation:
         """From a model's ``"compensation"`` entry (absent keys: the defaults)."""
-        allowed = {"threshold", "gain", "sink_gain", "below"}
-        if not isinstance(data, dict):
-            raise ValueError(f"compensation = {data!r}: must be a dict with keys "
-                             f"{', '.join(sorted(allowed))}")
-        unknown = set(data) - allowed
-        if unknown:
-            raise ValueError(f"compensation has unknown key(s) {sorted(unknown)}: allowed "
-                             f"are {', '.join(sorted(allowed))}")
-        return cls(**data)
+        return cls(**check_entry("compensation", data, {"threshold", "gain", "sink_gain",
+                                                        "below"}))
 
     def to_dict(self) -> dict:
         return {"threshold": self.threshold, "gain": self.gain, "sink_gain": self.sink_gain,

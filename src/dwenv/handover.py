@@ -22,6 +22,7 @@ import numpy as np
 from dwenv.policy import PLANNER_RULES, PLANNERS, Policy, make_policy
 from dwenv.residual import goal_weight, with_shape
 from dwenv.shapes import Shape
+from dwenv.validation import check_entry
 
 
 @dataclass(frozen=True)
@@ -72,13 +73,7 @@ class HandoverSpec:
     def from_dict(cls, data: dict) -> HandoverSpec:
         """From a model's ``"handover"`` entry: ``{"base", "radius", "rule", "shape":
         {"kind", "r_alpha", "h_alpha"}}`` (``shape`` absent or null: the env's)."""
-        if not isinstance(data, dict):
-            raise ValueError(f"handover = {data!r}: must be a dict with keys base, radius, "
-                             "rule, shape")
-        unknown = set(data) - {"base", "radius", "rule", "shape", "params"}
-        if unknown:
-            raise ValueError(f"handover has unknown key(s) {sorted(unknown)}: allowed are "
-                             "base, radius, rule, shape, params")
+        check_entry("handover", data, {"base", "radius", "rule", "shape", "params"})
         shape = data.get("shape")
         if shape is not None:
             if not isinstance(shape, dict):

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dwenv.shapes import Shape
-from dwenv.validation import check_int, check_positive
+from dwenv.validation import check_entry, check_int, check_positive
 
 UNBOUNDED = 1e3  # m/s: ORCA's speed ball, far beyond any wish (a_max / gain + v)
 CHANGED = 1e-9  # m/s: a velocity ORCA moved by more than this is the shield's
@@ -91,14 +91,8 @@ class ShieldSpec:
         """From a model's ``"shield"`` entry: ``{"shape": {"kind", "r_alpha", "h_alpha"},
         "tau", "neighbor_dist", "max_neighbors", "strong_jet": {...}}`` (absent keys: the
         defaults; ``"strong_jet"`` an entry of the same kind, without its own)."""
-        if not isinstance(data, dict):
-            raise ValueError(f"shield = {data!r}: must be a dict with keys shape, tau, "
-                             "neighbor_dist, max_neighbors, strong_jet")
-        allowed = {"shape", "tau", "neighbor_dist", "max_neighbors", "strong_jet"}
-        unknown = set(data) - allowed
-        if unknown:
-            raise ValueError(f"shield has unknown key(s) {sorted(unknown)}: allowed are "
-                             f"{', '.join(sorted(allowed))}")
+        check_entry("shield", data, {"shape", "tau", "neighbor_dist", "max_neighbors",
+                                     "strong_jet"})
         kw = {k: v for k, v in data.items() if k not in ("shape", "strong_jet")}
         if data.get("strong_jet") is not None:
             kw["strong_jet"] = cls.from_dict(data["strong_jet"])

@@ -16,6 +16,25 @@ def check_positive(owner: str, name: str, value) -> None:
         raise ValueError(f"{owner}.{name} = {value!r}: must be a finite number > 0")
 
 
+def check_non_negative(owner: str, name: str, value) -> None:
+    """A finite number >= 0."""
+    if not (_is_number(value) and math.isfinite(value) and value >= 0):
+        raise ValueError(f"{owner}.{name} = {value!r}: must be a finite number >= 0")
+
+
+def check_entry(entry: str, data, allowed: set) -> dict:
+    """A json entry (``"shield"``, ``"compensation"``, ...) read into a dataclass: a dict
+    whose keys are among ``allowed``; returns it."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{entry} = {data!r}: must be a dict with keys "
+                         f"{', '.join(sorted(allowed))}")
+    unknown = set(data) - allowed
+    if unknown:
+        raise ValueError(f"{entry} has unknown key(s) {sorted(unknown)}: allowed are "
+                         f"{', '.join(sorted(allowed))}")
+    return data
+
+
 def check_finite(owner: str, name: str, value) -> None:
     """A finite number."""
     if not (_is_number(value) and math.isfinite(value)):

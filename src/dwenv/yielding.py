@@ -15,10 +15,11 @@ Every other UAV keeps its action bit for bit.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from dwenv.validation import check_entry, check_non_negative, check_positive
 
 
 @dataclass(frozen=True)
@@ -39,26 +40,14 @@ class GoalYield:
     margin: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("radius", "reach", "gain", "margin"):
-            value = getattr(self, name)
-            lo_ok = value >= 0.0 if name == "margin" else value > 0.0
-            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
-                    and math.isfinite(value) and lo_ok):
-                bound = ">= 0" if name == "margin" else "> 0"
-                raise ValueError(f"GoalYield.{name} = {value!r}: must be finite and {bound}")
+        for name in ("radius", "reach", "gain"):
+            check_positive("GoalYield", name, getattr(self, name))
+        check_non_negative("GoalYield", "margin", self.margin)
 
     @classmethod
     def from_dict(cls, data: dict) -> GoalYield:
         """From a model's ``"goal_yield"`` entry (absent keys: the defaults)."""
-        allowed = {"radius", "reach", "gain", "margin"}
-        if not isinstance(data, dict):
-            raise ValueError(f"goal_yield = {data!r}: must be a dict with keys "
-                             f"{', '.join(sorted(allowed))}")
-        unknown = set(data) - allowed
-        if unknown:
-            raise ValueError(f"goal_yield has unknown key(s) {sorted(unknown)}: allowed are "
-                             f"{', '.join(sorted(allowed))}")
-        return cls(**data)
+        return cls(**check_entry("goal_yield", data, {"radius", "reach", "gain", "margin"}))
 
     def to_dict(self) -> dict:
         return {"radius": self.radius, "reach": self.reach, "gain": self.gain,
