@@ -53,36 +53,20 @@ def residual_spec(args: dict | None) -> ResidualSpec | None:
                         goal_fade=args.get("residual_goal_fade", 0.0))
 
 
-def shield_spec(args: dict | None) -> ShieldSpec | None:
-    """The ORCA filter over a model's actions (:mod:`dwenv.shield`): the ``"shield"``
-    entry of its training arguments; ``None`` where there is none."""
-    if not args or not args.get("shield"):
+def model_entry(args: dict | None, key: str, reader):
+    """A layer over a model's actions, from the ``key`` entry of its training arguments
+    read by ``reader`` (a spec's ``from_dict``); ``None`` where there is none. The
+    entries: ``"shield"`` (:mod:`dwenv.shield`), ``"handover"`` (:mod:`dwenv.handover`),
+    ``"goal_yield"`` (:mod:`dwenv.yielding`), ``"compensation"``
+    (:mod:`dwenv.compensation`)."""
+    if not args or not args.get(key):
         return None
-    return ShieldSpec.from_dict(args["shield"])
-
-
-def compensation_spec(args: dict | None) -> PushCompensation | None:
-    """The push compensation over a model's actions (:mod:`dwenv.compensation`): the
-    ``"compensation"`` entry of its training arguments; ``None`` where there is none."""
-    if not args or not args.get("compensation"):
-        return None
-    return PushCompensation.from_dict(args["compensation"])
-
-
-def goal_yield_spec(args: dict | None) -> GoalYield | None:
-    """When a model's arrived UAVs step aside for travelling ones (:mod:`dwenv.yielding`):
-    the ``"goal_yield"`` entry of its training arguments; ``None`` where there is none."""
-    if not args or not args.get("goal_yield"):
-        return None
-    return GoalYield.from_dict(args["goal_yield"])
+    return reader(args[key])
 
 
 def handover_spec(args: dict | None) -> HandoverSpec | None:
-    """The planner a model hands its final approach to (:mod:`dwenv.handover`): the
-    ``"handover"`` entry of its training arguments; ``None`` where there is none."""
-    if not args or not args.get("handover"):
-        return None
-    return HandoverSpec.from_dict(args["handover"])
+    """The planner a model hands its final approach to (:mod:`dwenv.handover`)."""
+    return model_entry(args, "handover", HandoverSpec.from_dict)
 
 
 OBSERVATION_FIELDS = ("n_neighbors", "neighbor_metric")
@@ -220,11 +204,11 @@ class SB3Policy:
             if handover is None:
                 handover = handover_spec(args)
             if shield is None:
-                shield = shield_spec(args)
+                shield = model_entry(args, "shield", ShieldSpec.from_dict)
             if compensation is None:
-                compensation = compensation_spec(args)
+                compensation = model_entry(args, "compensation", PushCompensation.from_dict)
             if goal_yield is None:
-                goal_yield = goal_yield_spec(args)
+                goal_yield = model_entry(args, "goal_yield", GoalYield.from_dict)
             model = PPO.load(path, device="cpu")
         unknown = set(observation or {}) - set(OBSERVATION_FIELDS)
         if unknown:
