@@ -82,35 +82,77 @@ def test_actions_far_from_every_neighbour_pass_bit_for_bit():
         np.testing.assert_array_equal(shield_actions(cfg, state, own, ShieldSpec()), own)
 
 
-def test_a_head_on_pair_that_collides_alone_stays_apart_when_shielded():
-    """Both UAVs fly at each other at 0.5 m/s, each tracking the velocity straight at the
-    other (what a network that ignores its neighbour would ask): alone they touch
-    (centres < 0.30 m apart); shielded they never come within the 0.30 m of contact, and
-    the shield changes nothing until they are close. (Faster, a 0.5 s horizon is shorter
-    than the vehicle's response and they still touch: 0.22 m at 0.75-1.5 m/s; a 1.26 s
-    one keeps them apart up to 1.0 m/s, the module's docstring.)"""
+def _head_on(spec, speed: float):
+    """Both UAVs of ``_pair(3.0)`` fly at each other at ``speed`` m/s each, tracking the
+    velocity straight at the other (what a network that ignores its neighbour would ask),
+    through ``spec``'s shield (``None``: none): the closest centre distance and the first
+    (step, distance) at which the shield changed an action."""
     from dwenv.policy import acceleration_to_action
 
-    def fly(spec):
-        cfg, state = _pair(3.0)
-        closest, first_change = np.inf, None
-        for k in range(cfg.max_steps):
-            d = state.uav.pos[0, 1] - state.uav.pos[0, 0]
-            toward = np.stack([d, -d])[None] / np.linalg.norm(d) * 0.5
-            own = acceleration_to_action(cfg, cfg.velocity_gain * (toward - state.uav.vel))
-            act = own if spec is None else shield_actions(cfg, state, own, spec)
-            if first_change is None and not np.array_equal(act, own):
-                first_change = (k, float(np.linalg.norm(d)))
-            state, _, _ = engine.step(cfg, state, act, reward_fn=no_reward)
-            closest = min(closest, float(np.linalg.norm(state.uav.pos[0, 1]
-                                                         - state.uav.pos[0, 0])))
-        return closest, first_change
+    cfg, state = _pair(3.0)
+    closest, first_change = np.inf, None
+    for k in range(cfg.max_steps):
+        d = state.uav.pos[0, 1] - state.uav.pos[0, 0]
+        toward = np.stack([d, -d])[None] / np.linalg.norm(d) * speed
+        own = acceleration_to_action(cfg, cfg.velocity_gain * (toward - state.uav.vel))
+        act = own if spec is None else shield_actions(cfg, state, own, spec)
+        if first_change is None and not np.array_equal(act, own):
+            first_change = (k, float(np.linalg.norm(d)))
+        state, _, _ = engine.step(cfg, state, act, reward_fn=no_reward)
+        closest = min(closest, float(np.linalg.norm(state.uav.pos[0, 1] - state.uav.pos[0, 0])))
+    return closest, first_change
 
-    alone, _ = fly(None)
-    shielded, (step, at) = fly(ShieldSpec())
+
+def test_a_head_on_pair_that_collides_alone_stays_apart_when_shielded():
+    """At 0.5 m/s alone the pair touches (centres < 0.30 m apart); shielded it never
+    comes within the 0.30 m of contact, and the shield changes nothing until the pair is
+    close. (Faster, a 0.5 s horizon is shorter than the vehicle's response and it still
+    touches: 0.22 m at 0.75-1.5 m/s; a leading shield keeps it apart, below.)"""
+    alone, _ = _head_on(None, 0.5)
+    shielded, (step, at) = _head_on(ShieldSpec(), 0.5)
     assert alone < 0.30
     assert shielded > 0.30
     assert step > 0 and at < 2.0  # flown unfiltered until the pair is within a few tau
+
+
+def test_a_leading_shield_starts_earlier_and_keeps_a_faster_head_on_pair_apart():
+    """At 0.75-1.5 m/s each the 0.5 s horizon alone lets the pair touch (0.21-0.23 m);
+    built 0.15 s ahead (``lead``) the half-spaces start filtering farther away and keep
+    it apart at every speed (0.35-0.38 m); 0.25 s ahead, the committed model's, keeps it
+    apart at 0.75 m/s (0.36 m) and closer to it at 1-1.5 m/s (0.27-0.28 m: within 0.25
+    s of meeting, the pair looks as if it had passed)."""
+    for speed in (0.75, 1.0, 1.5):
+        plain, (_, plain_at) = _head_on(ShieldSpec(), speed)
+        short, (_, short_at) = _head_on(ShieldSpec(lead=0.15), speed)
+        lead, (_, lead_at) = _head_on(ShieldSpec(lead=0.25), speed)
+        assert plain < 0.25 and short > 0.34 and lead > 0.27, speed
+        assert (lead > 0.30) is (speed < 1.0), speed
+        assert plain_at < short_at < lead_at, speed
+
+
+def test_lead_validates_round_trips_and_builds_the_half_spaces_from_where_uavs_will_be():
+    for bad in (-0.1, float("nan"), float("inf"), "0.2", True):
+        with pytest.raises(ValueError, match=r"ShieldSpec.lead = .*: must be a finite number "
+                           ">= 0"):
+            ShieldSpec(lead=bad)
+    spec = ShieldSpec(lead=0.25, strong_jet=ShieldSpec(Shape("cylinder", 0.4, 3.0), 1.0))
+    assert ShieldSpec.from_dict(spec.to_dict()) == spec
+    assert spec.to_dict()["lead"] == 0.25 and "lead" not in spec.to_dict()["strong_jet"]
+    assert "lead" not in ShieldSpec().to_dict()  # older entries stay as they were
+    cfg, state = _pair(1.0)
+    wish = np.array([[[0.6, 0.1, 0.0], [-0.6, 0.0, 0.05]]])
+    lead, plain = ShieldSpec(lead=0.25), ShieldSpec()
+    # a still pair is where it will be: bit for bit the plain shield
+    np.testing.assert_array_equal(shield_actions(cfg, state, wish, lead),
+                                  shield_actions(cfg, state, wish, plain))
+    # closing at 0.8 m/s from 1 m: the half-spaces of the pair moved on by 0.25 s
+    vel = np.array([[[0.4, 0.0, 0.0], [-0.4, 0.0, 0.0]]])
+    moving = replace(state, uav=replace(state.uav, vel=vel))
+    on = replace(moving, uav=replace(moving.uav, pos=moving.uav.pos + 0.25 * vel))
+    np.testing.assert_array_equal(shield_actions(cfg, moving, wish, lead),
+                                  shield_actions(cfg, on, wish, plain))
+    assert not np.allclose(shield_actions(cfg, moving, wish, lead),
+                           shield_actions(cfg, moving, wish, plain))
 
 
 def test_the_shield_needs_acceleration_actions():
@@ -167,3 +209,44 @@ def test_committed_strong_jet_model_is_the_shield_model_under_the_measured_jet()
             a, b = strong.act(cfg, state), shield.act(cfg, state)
             assert np.array_equal(a, b) is same
             state = engine.step(cfg, state, a, reward_fn=no_reward)[0]
+
+
+def test_committed_leading_model_keeps_a_pair_apart_its_base_collides():
+    """distilled_sets_shield_comp_yield_lead is distilled_sets_shield_comp_yield with
+    the shield's half-spaces built 0.25 s ahead: the same entries otherwise, its
+    strong-jet shield unchanged (so under the paper profile the two fly the same, bit
+    for bit), and on validation episode seed 100101 it keeps a travelling UAV (17,
+    closing at 1.7 m/s) off a hovering one (9) that its base collides with at 1.95 s."""
+    pytest.importorskip("stable_baselines3")
+    from dwenv.learned import SB3Policy
+
+    lead, base = SB3Policy("distilled_sets_shield_comp_yield_lead"), SB3Policy(
+        "distilled_sets_shield_comp_yield")
+    assert lead.shield == replace(base.shield, lead=0.25) and lead.shield.strong_jet.lead == 0
+    assert (lead.handover, lead.compensation, lead.goal_yield) == (
+        base.handover, base.compensation, base.goal_yield)
+    literal = {"force_model": "paper", "overlap": "paper", "torque_model": "paper",
+               "torque_sign": "paper"}
+    cfg = EnvConfig.from_kwargs(scenario="paper", downwash_params=literal)
+    state = engine.reset(cfg, [np.random.default_rng(300000)])
+    for p in (lead, base):
+        p.reset(cfg, state)
+    for _ in range(3):
+        a = lead.act(cfg, state)
+        np.testing.assert_array_equal(a, base.act(cfg, state))
+        state = engine.step(cfg, state, a, reward_fn=no_reward)[0]
+
+    def fly(policy, steps):
+        cfg = EnvConfig()
+        state = engine.reset(cfg, [np.random.default_rng(100101)])
+        policy.reset(cfg, state)
+        for _ in range(steps):
+            if state.done[0]:
+                break
+            state = engine.step(cfg, state, policy.act(cfg, state), reward_fn=no_reward)[0]
+        return state
+
+    hit = fly(base, 250)
+    assert hit.done[0] and hit.steps[0] == 195 and hit.collided[0].nonzero()[0].tolist() == [9, 17]
+    kept = fly(lead, 250)
+    assert not kept.done[0] and not kept.collided[0].any()

@@ -19,7 +19,11 @@ pair flying straight at each other stays apart under the default 0.5 s horizon a
 m/s (0.31 m between centres at the closest) but touches at 0.75-1.5 m/s (0.22 m); with a
 1.26 s horizon it stays apart up to 1.0 m/s (0.36 m). The shorter horizon was kept
 because it succeeds more often on the paper scenario, where it filters less of the
-network's flight (docs/RL.md).
+network's flight (docs/RL.md). A shield that leads (``ShieldSpec.lead``: half-spaces
+built from ``p + lead v``) starts filtering a fast pair earlier, by its closing speed
+times ``lead``: 0.15 s keeps the head-on pair apart at 0.5-1.5 m/s (0.35-0.38 m), 0.25 s
+(``distilled_sets_shield_comp_yield_lead``, chosen on the paper scenario) up to 0.75 m/s
+and to 0.27-0.28 m beyond.
 
 What to keep apart depends on the force law. Under the measured jet a UAV can fly over
 another (the push never beats ``a_max``); under the paper's literal law one pass within
@@ -38,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dwenv.shapes import Shape
-from dwenv.validation import check_entry, check_int, check_positive
+from dwenv.validation import check_entry, check_int, check_non_negative, check_positive
 
 UNBOUNDED = 1e3  # m/s: ORCA's speed ball, far beyond any wish (a_max / gain + v)
 CHANGED = 1e-9  # m/s: a velocity ORCA moved by more than this is the shield's
@@ -60,6 +64,17 @@ class ShieldSpec:
             ``"bounded"`` and ``"paper"`` laws, not the measured jet), for example a tall
             cylinder that keeps UAVs from flying over one another; ``None`` (default):
             this shield under every law. It has no ``strong_jet`` of its own.
+        lead: s (>= 0): the half-spaces are built from where the UAVs will be ``lead``
+            s on at their present velocities, ``p + lead v``, not from where they are: a
+            quadrotor's velocity answers a new command only once its attitude has turned
+            (``att_omega``, ``att_zeta`` of :class:`dwenv.QuadrotorParams`) and its
+            velocity loop has followed, so a closing pair's avoidance can begin only
+            from there. A pair then looks closer by its closing speed times ``lead`` and
+            is filtered earlier the faster it closes. Within ``lead`` of its closest
+            approach a pair looks as if it had passed it, and is left alone: too late
+            for the vehicle to answer anyway, but a pair flying exactly head-on at 1-1.5
+            m/s each then still touches (module docstring). 0 (default): ORCA's own
+            rule, the present positions.
     """
 
     shape: Shape = Shape("sphere", 0.35)
@@ -67,6 +82,7 @@ class ShieldSpec:
     neighbor_dist: float = 2.0
     max_neighbors: int = 10
     strong_jet: ShieldSpec | None = None
+    lead: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.shape, Shape):
@@ -74,6 +90,7 @@ class ShieldSpec:
         for name in ("tau", "neighbor_dist"):
             check_positive("ShieldSpec", name, getattr(self, name))
         check_int("ShieldSpec", "max_neighbors", self.max_neighbors, 1)
+        check_non_negative("ShieldSpec", "lead", self.lead)
         if self.strong_jet is not None and not (isinstance(self.strong_jet, ShieldSpec)
                                                 and self.strong_jet.strong_jet is None):
             raise ValueError(f"ShieldSpec.strong_jet = {self.strong_jet!r}: must be None or a "
@@ -89,10 +106,10 @@ class ShieldSpec:
     @classmethod
     def from_dict(cls, data: dict) -> ShieldSpec:
         """From a model's ``"shield"`` entry: ``{"shape": {"kind", "r_alpha", "h_alpha"},
-        "tau", "neighbor_dist", "max_neighbors", "strong_jet": {...}}`` (absent keys: the
-        defaults; ``"strong_jet"`` an entry of the same kind, without its own)."""
+        "tau", "neighbor_dist", "max_neighbors", "strong_jet": {...}, "lead"}`` (absent keys:
+        the defaults; ``"strong_jet"`` an entry of the same kind, without its own)."""
         check_entry("shield", data, {"shape", "tau", "neighbor_dist", "max_neighbors",
-                                     "strong_jet"})
+                                     "strong_jet", "lead"})
         kw = {k: v for k, v in data.items() if k not in ("shape", "strong_jet")}
         if data.get("strong_jet") is not None:
             kw["strong_jet"] = cls.from_dict(data["strong_jet"])
@@ -115,6 +132,8 @@ class ShieldSpec:
                "max_neighbors": self.max_neighbors}
         if self.strong_jet is not None:
             out["strong_jet"] = self.strong_jet.to_dict()
+        if self.lead:  # older entries (no lead) stay as they were
+            out["lead"] = self.lead
         return out
 
 
@@ -137,7 +156,8 @@ def shield_actions(config, state, action: np.ndarray, spec: ShieldSpec) -> np.nd
     acc = acc * np.minimum(1.0, config.a_max / np.maximum(norm, 1e-300))  # as the env limits it
     wish = vel + acc / config.velocity_gain
     spec = spec.for_config(config)
-    new, _ = orca_velocities(state.uav.pos, vel, wish, spec.shape, UNBOUNDED, spec.tau,
+    pos = state.uav.pos + spec.lead * vel if spec.lead else state.uav.pos
+    new, _ = orca_velocities(pos, vel, wish, spec.shape, UNBOUNDED, spec.tau,
                              spec.tau, spec.neighbor_dist, spec.max_neighbors, None,
                              state.neighbor_memo)
     moved = np.linalg.norm(new - wish, axis=-1) > CHANGED
