@@ -250,3 +250,23 @@ def test_committed_leading_model_keeps_a_pair_apart_its_base_collides():
     assert hit.done[0] and hit.steps[0] == 195 and hit.collided[0].nonzero()[0].tolist() == [9, 17]
     kept = fly(lead, 250)
     assert not kept.done[0] and not kept.collided[0].any()
+
+
+def test_a_leading_shield_finds_the_same_neighbours_through_the_state_lists():
+    """From GRID_FROM UAVs on ORCA takes its neighbours from the state's kept lists
+    (``neighbor_memo``); queried at the led positions, between queries at the present
+    ones, they give the actions the search without lists gives."""
+    cfg = EnvConfig.from_kwargs(scenario="swarm", scenario_params={"n": 200, "spacing": 0.5})
+    state = engine.reset(cfg, [np.random.default_rng(0)])
+    rng = np.random.default_rng(1)
+    state = replace(state, uav=replace(state.uav, vel=rng.uniform(-1, 1, state.uav.pos.shape)))
+    wish = rng.uniform(-1, 1, state.uav.pos.shape)
+    lead = ShieldSpec(lead=0.25)
+    listed = shield_actions(cfg, state, wish, lead)
+    plain = shield_actions(cfg, state, wish, ShieldSpec())
+    again = shield_actions(cfg, state, wish, lead)
+    alone = shield_actions(cfg, replace(state, neighbor_memo=None), wish, lead)
+    assert state.neighbor_memo.queries > 0
+    np.testing.assert_array_equal(listed, alone)
+    np.testing.assert_array_equal(again, alone)
+    assert not np.array_equal(listed, plain) and (listed != wish).any(axis=-1).sum() > 100
