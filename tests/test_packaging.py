@@ -53,6 +53,7 @@ def test_committed_models_resolve_by_name_and_bad_names_list_them(tmp_path):
                            "distilled_sets_handover_yield", "distilled_sets_shield",
                            "distilled_sets_shield_comp", "distilled_sets_shield_comp_yield",
                            "distilled_sets_shield_comp_yield_lead",
+                           "distilled_sets_shield_comp_yield_lead_brake",
                            "distilled_sets_shield_strong",
                            "ppo_paper4",
                            "residual_orca_jet_fade",
@@ -66,6 +67,7 @@ def test_committed_models_resolve_by_name_and_bad_names_list_them(tmp_path):
               "distilled_sets_shield_comp": "distilled_sets",
               "distilled_sets_shield_comp_yield": "distilled_sets",
               "distilled_sets_shield_comp_yield_lead": "distilled_sets",
+              "distilled_sets_shield_comp_yield_lead_brake": "distilled_sets",
               "distilled_sets_shield_strong": "distilled_sets",
               "residual_orca_jet_fade": "residual_orca_jet_sphere"}
     for name in available():

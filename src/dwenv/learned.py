@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 
+from dwenv.braking import PairBraking, brake_actions
 from dwenv.compensation import PushCompensation, compensate
 from dwenv.core.observation import NEIGHBOR_FEATURES, SELF_FEATURES, observe
 from dwenv.handover import HandoverSpec, blend
@@ -58,7 +59,7 @@ def model_entry(args: dict | None, key: str, reader):
     read by ``reader`` (a spec's ``from_dict``); ``None`` where there is none. The
     entries: ``"shield"`` (:mod:`dwenv.shield`), ``"handover"`` (:mod:`dwenv.handover`),
     ``"goal_yield"`` (:mod:`dwenv.yielding`), ``"compensation"``
-    (:mod:`dwenv.compensation`)."""
+    (:mod:`dwenv.compensation`), ``"braking"`` (:mod:`dwenv.braking`)."""
     if not args or not args.get(key):
         return None
     return reader(args[key])
@@ -172,6 +173,9 @@ class SB3Policy:
             flown, at every control step (also between the model's decisions), after the
             shield and the handover. For a path it defaults to the ``"compensation"``
             entry of the training arguments (none where they have none).
+        braking: Pair braking (:mod:`dwenv.braking`) over the actions flown, at every
+            control step, after the compensation. For a path it defaults to the
+            ``"braking"`` entry of the training arguments (none where they have none).
     """
 
     def __init__(self, model, deterministic: bool = True,
@@ -179,7 +183,7 @@ class SB3Policy:
                  action_repeat: int | None = None, handover: HandoverSpec | None = None,
                  shield: ShieldSpec | None = None,
                  compensation: PushCompensation | None = None,
-                 goal_yield: GoalYield | None = None):
+                 goal_yield: GoalYield | None = None, braking: PairBraking | None = None):
         import torch
 
         # One thread: a small MLP's inference is faster so on 2-vCPU machines, and
@@ -209,6 +213,8 @@ class SB3Policy:
                 compensation = model_entry(args, "compensation", PushCompensation.from_dict)
             if goal_yield is None:
                 goal_yield = model_entry(args, "goal_yield", GoalYield.from_dict)
+            if braking is None:
+                braking = model_entry(args, "braking", PairBraking.from_dict)
             model = PPO.load(path, device="cpu")
         unknown = set(observation or {}) - set(OBSERVATION_FIELDS)
         if unknown:
@@ -246,6 +252,10 @@ class SB3Policy:
             raise ValueError(f"SB3Policy goal_yield = {goal_yield!r}: must be a "
                              "dwenv.yielding.GoalYield or None")
         self.goal_yield = goal_yield
+        if braking is not None and not isinstance(braking, PairBraking):
+            raise ValueError(f"SB3Policy braking = {braking!r}: must be a "
+                             "dwenv.braking.PairBraking or None")
+        self.braking = braking
         # (env config, model's config, residual planner's config, handover planner's config)
         self._for = (None, None, None, None)
 
@@ -306,17 +316,20 @@ class SB3Policy:
         new = state.steps % (self.action_repeat or config.action_repeat) == 0
         held = self._held
         if held is not None and held.shape[:2] == state.uav.pos.shape[:2] and not new.any():
-            return self._compensated(config, state, held)
+            return self._flown(config, state, held)
         fresh = self._decide(config, state)
         if held is not None and held.shape == fresh.shape and not new.all():
             fresh = np.where(new[:, None, None], fresh, held)
         self._held = fresh
-        return self._compensated(config, state, fresh)
+        return self._flown(config, state, fresh)
 
-    def _compensated(self, config, state, action: np.ndarray) -> np.ndarray:
-        if self.compensation is None:
-            return action
-        return compensate(config, state, action, self.compensation)
+    def _flown(self, config, state, action: np.ndarray) -> np.ndarray:
+        """The layers applied at every control step: compensation, then braking."""
+        if self.compensation is not None:
+            action = compensate(config, state, action, self.compensation)
+        if self.braking is not None:
+            action = brake_actions(config, state, action, self.braking)
+        return action
 
     def _decide(self, config, state) -> np.ndarray:
         obs_config, base_config, land_config = self._configs(config)
