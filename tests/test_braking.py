@@ -85,6 +85,9 @@ def test_committed_braking_model_is_its_base_wherever_no_pair_brakes(beside):
     mine, base = SB3Policy("distilled_sets_shield_comp_yield_lead_brake"), SB3Policy(
         "distilled_sets_shield_comp_yield_lead")
     assert mine.braking == PairBraking(2.0, 0.32, 1.5) and base.braking is None
+    with pytest.raises(ValueError, match="SB3Policy braking = 2.0: must be a "
+                       "dwenv.braking.PairBraking or None"):
+        SB3Policy("distilled_sets_shield_comp_yield_lead", braking=2.0)
     assert (mine.shield, mine.handover, mine.compensation, mine.goal_yield) == (
         base.shield, base.handover, base.compensation, base.goal_yield)
     cfg = EnvConfig()
