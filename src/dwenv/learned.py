@@ -235,26 +235,18 @@ class SB3Policy:
         self.deterministic = deterministic
         self.residual = residual
         self._base = residual.make_base() if residual is not None else None
-        if handover is not None and not isinstance(handover, HandoverSpec):
-            raise ValueError(f"SB3Policy handover = {handover!r}: must be a "
-                             "dwenv.handover.HandoverSpec or None")
+        layers = (("handover", handover, HandoverSpec), ("shield", shield, ShieldSpec),
+                  ("compensation", compensation, PushCompensation),
+                  ("goal_yield", goal_yield, GoalYield), ("braking", braking, PairBraking))
+        for name, layer, kind in layers:
+            if layer is not None and not isinstance(layer, kind):
+                raise ValueError(f"SB3Policy {name} = {layer!r}: must be a "
+                                 f"{kind.__module__}.{kind.__name__} or None")
         self.handover = handover
         self._lander = handover.make_base() if handover is not None else None
-        if shield is not None and not isinstance(shield, ShieldSpec):
-            raise ValueError(f"SB3Policy shield = {shield!r}: must be a "
-                             "dwenv.shield.ShieldSpec or None")
         self.shield = shield
-        if compensation is not None and not isinstance(compensation, PushCompensation):
-            raise ValueError(f"SB3Policy compensation = {compensation!r}: must be a "
-                             "dwenv.compensation.PushCompensation or None")
         self.compensation = compensation
-        if goal_yield is not None and not isinstance(goal_yield, GoalYield):
-            raise ValueError(f"SB3Policy goal_yield = {goal_yield!r}: must be a "
-                             "dwenv.yielding.GoalYield or None")
         self.goal_yield = goal_yield
-        if braking is not None and not isinstance(braking, PairBraking):
-            raise ValueError(f"SB3Policy braking = {braking!r}: must be a "
-                             "dwenv.braking.PairBraking or None")
         self.braking = braking
         # (env config, model's config, residual planner's config, handover planner's config)
         self._for = (None, None, None, None)
