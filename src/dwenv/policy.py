@@ -78,13 +78,18 @@ PLANNER_RULES = ("vehicle", "paper")
 
 
 def make_policy(name: str, rule: str = "vehicle", params: dict | None = None) -> Policy:
-    """A planner by name: ``flocking``, ``orca``, ``orca_jet``, ``nav`` or ``ppo:PATH.zip``.
+    """A planner by name: ``flocking``, ``orca``, ``orca_jet``, ``nav``, ``choreography`` or
+    ``ppo:PATH.zip``.
 
     ``rule`` sets the scripted planners' horizon: ``"vehicle"`` (default) from the
     vehicle's response time, ``"paper"`` the paper's (Table 1; docs/BASELINES.md).
 
     ``orca_jet`` is ORCA that also keeps neighbours out of each UAV's jet column
     (``OrcaParams(jet_column=True)``, docs/BASELINES.md): downwash-aware, not the paper's.
+
+    ``choreography`` is a centralised reference for the paper's literal force law
+    (:mod:`dwenv.baselines.choreography`): not in ``PLANNERS``, since it takes no shape,
+    horizon or planner parameters and cannot serve as a residual's or handover's base.
 
     A learned model that was trained as a residual on a planner (docs/RL.md) brings that
     planner along: its training arguments beside the ``.zip`` say which.
@@ -119,6 +124,10 @@ def make_policy(name: str, rule: str = "vehicle", params: dict | None = None) ->
         from dwenv.baselines.flocking import NavigationPolicy
 
         return NavigationPolicy()
+    if name == "choreography":
+        from dwenv.baselines.choreography import ChoreographyPolicy
+
+        return ChoreographyPolicy()
     if name in ("orca", "orca_jet"):
         from dwenv.baselines.orca import OrcaParams, OrcaPolicy
 
@@ -128,4 +137,5 @@ def make_policy(name: str, rule: str = "vehicle", params: dict | None = None) ->
             raise ValueError(f"unknown OrcaParams field(s) {bad}; allowed: {sorted(allowed)}")
         base = {"jet_column": name == "orca_jet", "rule": rule}
         return OrcaPolicy(OrcaParams(**{**base, **params}))
-    raise ValueError(f"policy = {name!r}: must be one of {PLANNERS + ('ppo:PATH.zip',)}")
+    raise ValueError(f"policy = {name!r}: must be one of "
+                     f"{PLANNERS + ('choreography', 'ppo:PATH.zip')}")
