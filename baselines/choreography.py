@@ -113,6 +113,7 @@ _AT_GOAL, _STILL = 0.03, 0.15
 _NEAR_GOAL = 0.4  # within this of its goal a let traveller has right of way
 _APPROACH_ALONE = 0.5
 _BLOCK_BELOW = 0.5  # a UAV this far below the lane is no obstacle to it
+_PARK_MARGIN = 0.4  # the last parking column lies this far before the nearest goal
 
 
 class ChoreographyPolicy:
@@ -137,9 +138,12 @@ class ChoreographyPolicy:
         p = self.params
         b, n = state.hovering.shape
         travel = ~state.hovering
-        # the crossing frame: x along the travellers' mean displacement
+        # the crossing frame: x along the world axis nearest to the travellers' mean
+        # displacement (the scenarios' boxes and slabs are axis-aligned; a frame tilted by
+        # the draw's few degrees would cut its corridors across the slab)
         shift = np.where(travel[..., None], state.goal - state.start, 0.0)[..., :2].sum(1)
         angle = np.where(travel.any(-1), np.arctan2(shift[:, 1], shift[:, 0]), 0.0)
+        angle = np.round(angle / (np.pi / 2)) * (np.pi / 2)
         c, s = np.cos(angle), np.sin(angle)
         self.rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # frame -> world
         self.origin = state.start[..., :2].mean(1)
@@ -157,15 +161,17 @@ class ChoreographyPolicy:
             self.park[e] = self._parking(start[e], goal[e], travel[e])
 
     def _parking(self, start, goal, travel) -> np.ndarray:
-        """Parking slots between the start slab's front and the goal slab's, one per
+        """Parking slots between the start slab's front and the goal slab's (columns
+        ``park_spacing`` apart along the crossing, rows across the goals' span), one per
         traveller, given in (goal across, goal along) order."""
         slots = np.zeros((travel.shape[0], 2))
         trav = np.flatnonzero(travel)
         if trav.size == 0:
             return slots
         sp = self.params.park_spacing
-        lo, hi = start[trav, 0].max() + sp / 2, goal[trav, 0].min() - sp / 2
-        nx = max(1, int((hi - lo) / sp) + 1) if hi > lo else 1
+        front, back = start[trav, 0].max(), goal[trav, 0].min()
+        lo, hi = front + sp / 2, back - _PARK_MARGIN
+        nx = max(1, int((back - front) / sp)) if hi > lo else 1
         xs = np.linspace(lo, hi, nx) if hi > lo else np.array([(lo + hi) / 2])
         ny = math.ceil(trav.size / nx)
         ys = np.linspace(goal[trav, 1].min(), goal[trav, 1].max(), ny)
@@ -199,7 +205,7 @@ class ChoreographyPolicy:
         self._depart(xy, state.t, mode)
         mode[(mode == DESCEND) & (np.abs(z - z_lane) < _AT_LANE_Z)
              & (np.abs(vz) < _AT_LANE_VZ)] = EXIT
-        waiting_gap = _pair_gaps(xy, mode == WAIT, mode == EXIT)
+        waiting_gap = _pair_gaps(xy, mode == EXIT, mode == WAIT)
         mode[(mode == EXIT) & (waiting_gap > p.exit_clearance)] = LANE
         lane = mode == LANE
         to_goal = np.linalg.norm(goal - xy, axis=-1)

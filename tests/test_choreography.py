@@ -54,8 +54,10 @@ def test_the_frame_points_along_the_crossing():
     travel = ~state.hovering
     shift = np.where(travel[..., None], state.goal - state.start, 0.0)[..., :2].sum(1)
     along = policy._vec_to_frame(shift[:, None, :])[:, 0]
-    assert np.all(along[:, 0] > 0)
-    np.testing.assert_allclose(along[:, 1], 0.0, atol=1e-9)
+    # x: the world axis nearest to the crossing (a quarter turn, to rounding)
+    assert np.all(along[:, 0] > np.abs(along[:, 1]))
+    np.testing.assert_allclose(np.abs(policy.rot), np.round(np.abs(policy.rot)), atol=1e-12)
+    assert len({tuple(np.round(r[:, 0]).astype(int)) for r in policy.rot}) > 1  # sides drawn
     # the frame's inverse is the world: positions map back exactly (to rounding)
     back = np.einsum("bij,bnj->bni", policy.rot, policy._to_frame(state.start[..., :2]))
     np.testing.assert_allclose(back + policy.origin[:, None, :], state.start[..., :2],
@@ -90,9 +92,9 @@ def test_golden_episodes_and_batch_independence():
     runs = [evaluate(make_policy("choreography"), config, episodes=6, seed=100000,
                      batch_size=bs, progress=False).records for bs in (1, 3)]
     assert runs[0] == runs[1]
-    assert [r["success"] for r in runs[0]] == [True, False, False, True, True, True]
-    assert [round(r["transition_time"], 2) for r in runs[0] if r["success"]] == [
-        17.09, 16.97, 12.37, 15.36]
+    assert [r["success"] for r in runs[0]] == [True] * 6
+    assert [round(r["transition_time"], 2) for r in runs[0]] == [
+        16.21, 14.81, 10.83, 19.03, 13.65, 15.65]
 
 
 def test_climbers_leave_through_their_goal():
