@@ -515,7 +515,8 @@ def _add_criterion_args(p: argparse.ArgumentParser, rule_default: str) -> None:
 
 def _add_eval_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", default="flocking",
-                   help="flocking, orca, orca_jet, nav or ppo:PATH.zip (default: %(default)s)")
+                   help="flocking, orca, orca_jet, nav, choreography or ppo:PATH.zip "
+                        "(default: %(default)s)")
     p.add_argument("--scenario", default="paper")
     p.add_argument("--shape", choices=("sphere", "cylinder"), default="sphere")
     p.add_argument("--r-alpha", type=float, default=0.45)
@@ -592,7 +593,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default="paper", help="scenario name (default: %(default)s)")
     p.add_argument("--policy", default="nav",
                    help="nav (eq. 23 navigational feedback), zero (no command), flocking, "
-                        "orca, orca_jet or ppo:PATH.zip (default: %(default)s)")
+                        "orca, orca_jet, choreography or ppo:PATH.zip (default: %(default)s)")
     p.add_argument("--planner-rule", choices=("vehicle", "paper"), default="vehicle",
                    help="scripted planners' horizons (default: %(default)s)")
     p.add_argument("--shape", choices=("sphere", "cylinder"), default="sphere")
