@@ -136,6 +136,12 @@ class ChoreographyPolicy:
             raise ValueError(f"ChoreographyPolicy: action_type = {config.action_type!r}: "
                              "must be 'acceleration'")
         p = self.params
+        contact = 2.0 * config.vehicle_profile.r_uav
+        for name in ("lane_radius", "repulsion_radius"):
+            if getattr(p, name) <= contact:
+                raise ValueError(f"ChoreographyParams.{name} = {getattr(p, name)!r}: must "
+                                 f"exceed 2 r_uav = {contact:g} m of vehicle "
+                                 f"{config.vehicle_profile.name!r} (bodies touch there)")
         b, n = state.hovering.shape
         travel = ~state.hovering
         # the crossing frame: x along the world axis nearest to the travellers' mean

@@ -46,6 +46,14 @@ def test_refuses_what_it_cannot_fly(change, match):
         ChoreographyPolicy().reset(config, state)
 
 
+@pytest.mark.parametrize("name", ["lane_radius", "repulsion_radius"])
+def test_refuses_radii_within_the_bodies(name):
+    config = _literal()
+    state = engine.reset(config, [np.random.default_rng(0)])
+    with pytest.raises(ValueError, match=rf"ChoreographyParams.{name} = 0.3: must exceed 2 r_uav"):
+        ChoreographyPolicy(ChoreographyParams(**{name: 0.3})).reset(config, state)
+
+
 def test_the_frame_points_along_the_crossing():
     config = _literal(scenario_params={"side": "random"})
     state = engine.reset(config, [np.random.default_rng(k) for k in range(8)])
