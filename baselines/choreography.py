@@ -223,16 +223,17 @@ class ChoreographyPolicy:
         self.hold[climb] = goal[climb]
         lane = mode == LANE
 
-        acc = np.zeros((b, n, 3))
-        targets = ((WAIT, state.start[..., 2], p.vertical_speed),
-                   (DESCEND, np.broadcast_to(z_lane, (b, n)), p.vertical_speed),
-                   (CLIMB, np.broadcast_to(self.z_final[:, None], (b, n)), p.goal_climb_speed),
-                   (HOVER, np.broadcast_to(self.z_hover[:, None], (b, n)), p.vertical_speed))
-        for m, z_target, speed in targets:
-            a_xy = _HOLD_KP * (self.hold - xy) - _HOLD_KD * vxy
-            a_z = _Z_GAIN * (np.clip(_Z_RATE * (z_target - z), -speed, speed) - vz)
-            acc = np.where((mode == m)[..., None], np.concatenate([a_xy, a_z[..., None]], -1),
-                           acc)
+        # the vertical movers: a stiff (x, y) hold, a rate-limited climb or descent
+        z_target = np.select([mode == WAIT, mode == DESCEND, mode == CLIMB],
+                             [state.start[..., 2], np.broadcast_to(z_lane, (b, n)),
+                              np.broadcast_to(self.z_final[:, None], (b, n))],
+                             np.broadcast_to(self.z_hover[:, None], (b, n)))
+        speed = np.where(mode == CLIMB, p.goal_climb_speed, p.vertical_speed)
+        a_z = _Z_GAIN * (np.clip(_Z_RATE * (z_target - z), -speed, speed) - vz)
+        vertical = np.isin(mode, (WAIT, DESCEND, CLIMB, HOVER))
+        acc = np.where(vertical[..., None],
+                       np.concatenate([_HOLD_KP * (self.hold - xy) - _HOLD_KD * vxy,
+                                       a_z[..., None]], -1), 0.0)
         lane_z = _Z_GAIN * (np.clip(_Z_RATE * (z_lane - z), -p.vertical_speed,
                                     p.vertical_speed) - vz)
         exiting = mode == EXIT
