@@ -6,11 +6,12 @@ import pytest
 import dwenv
 from dwenv.baselines.choreography import (
     CLIMB,
+    CONVERGE,
     DESCEND,
-    HOVER,
-    WAIT,
+    SPREAD,
     ChoreographyParams,
     ChoreographyPolicy,
+    _colour,
 )
 from dwenv.core import engine
 from dwenv.curriculum import paper_mix
@@ -20,8 +21,8 @@ from dwenv.physics.params import PAPER_LITERAL
 from dwenv.policy import make_policy
 
 
-def _literal(n=10, **extra):
-    entry = merge(paper_mix([n], (1.0,))[0], extra)
+def _literal(n=10, density=1.0, **extra):
+    entry = merge(paper_mix([n], (density,))[0], extra)
     return dwenv.EnvConfig(**merge({"downwash_params": dict(PAPER_LITERAL)}, entry))
 
 
@@ -37,21 +38,35 @@ def test_make_policy_builds_it_and_refuses_planner_parameters():
         make_policy("choreography", params={"tau": 1.0})
 
 
-@pytest.mark.parametrize("change, match", [({"arrival_rule": "simultaneous"}, "latched"),
-                                           ({"action_type": "velocity"}, "acceleration")])
+@pytest.mark.parametrize("change, match", [
+    ({"arrival_rule": "simultaneous"}, "latched"),
+    ({"action_type": "velocity"}, "acceleration"),
+    ({"scenario_params": {"altitude": 0.5}},
+     r"lane would lie at z = 0\.1\d+ m: the lowest start or goal must be at least "
+     r"lane_gap \+ 0.2 m = 0.55 m high"),
+    ({"scenario_params": {"jet_clearance": 0.0}}, "apart sideways"),
+])
 def test_refuses_what_it_cannot_fly(change, match):
     config = _literal(**change)
-    state = engine.reset(config, [np.random.default_rng(0)])
+    # seed 3 draws two starts closer than 2 r_uav sideways once jet_clearance is 0
+    state = engine.reset(config, [np.random.default_rng(k) for k in range(4)])
     with pytest.raises(ValueError, match=match):
         ChoreographyPolicy().reset(config, state)
 
 
-@pytest.mark.parametrize("name", ["lane_radius", "repulsion_radius"])
-def test_refuses_radii_within_the_bodies(name):
+@pytest.mark.parametrize("name", ["lane_spacing", "slot_spacing", "column_gap"])
+def test_refuses_spacings_within_the_bodies(name):
     config = _literal()
     state = engine.reset(config, [np.random.default_rng(0)])
     with pytest.raises(ValueError, match=rf"ChoreographyParams.{name} = 0.3: must exceed 2 r_uav"):
         ChoreographyPolicy(ChoreographyParams(**{name: 0.3})).reset(config, state)
+
+
+def test_refuses_goal_shifts_beyond_the_arrival_tolerance():
+    config = _literal()
+    state = engine.reset(config, [np.random.default_rng(0)])
+    with pytest.raises(ValueError, match="goal_offset \\+ settle = 0.11: must stay below"):
+        ChoreographyPolicy(ChoreographyParams(goal_offset=0.08)).reset(config, state)
 
 
 def test_the_frame_points_along_the_crossing():
@@ -72,6 +87,48 @@ def test_the_frame_points_along_the_crossing():
                                atol=1e-12)
 
 
+def test_colouring_separates_close_intervals_with_the_fewest_slots():
+    lo, hi = np.array([0.0, 0.2, 0.7, 1.55, 3.0]), np.array([1.0, 0.4, 1.2, 2.0, 3.1])
+    slot, count = _colour(lo, hi, 0.5)
+    for i in range(5):
+        for j in range(i):
+            if slot[i] == slot[j]:  # apart by at least the gap
+                assert max(lo[i], lo[j]) - min(hi[i], hi[j]) >= 0.5
+    # [0, 1], [0.2, 0.4] and [0.7, 1.2] are pairwise closer than 0.5: three slots, no
+    # more
+    assert count == 3
+
+
+@pytest.mark.parametrize("n, density", [(10, 1.0), (30, 1.0), (30, 0.5)])
+def test_the_lane_moves_keep_every_pair_of_travellers_apart(n, density):
+    """The construction's promise, on its own reference: through all five lane moves, at
+    every instant, no two travellers come closer than 2 r_uav sideways, and each move
+    ends where the next begins; the last ends within the arrival tolerance of the goal."""
+    config = _literal(n, density)
+    state = engine.reset(config, [np.random.default_rng(100000 + k) for k in range(8)])
+    policy = ChoreographyPolicy()
+    policy.reset(config, state)
+    travel = ~state.hovering
+    contact = 2.0 * config.vehicle_profile.r_uav
+    closest = np.inf
+    for k in range(SPREAD, CONVERGE + 1):
+        policy.phase[:] = k
+        for frac in np.linspace(0.0, 1.0, 201):
+            ref, _, _ = policy.reference(frac * policy.duration[:, k])
+            for e in range(ref.shape[0]):
+                pts = ref[e, travel[e]]
+                d = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
+                np.fill_diagonal(d, np.inf)
+                closest = min(closest, d.min())
+        np.testing.assert_allclose(ref, np.where(travel[..., None], policy.way[:, k],
+                                                 ref), atol=1e-12)
+    assert closest > contact
+    goal = policy._to_frame(state.goal[..., :2])
+    off = np.linalg.norm(policy.way[:, 5] - goal, axis=-1)[travel]
+    assert off.max() <= policy.params.goal_offset + 1e-12
+    assert off.max() > 0.0  # close goals were spread
+
+
 def test_vertical_moves_keep_every_column_where_it_was():
     """Hovering UAVs climb and travellers descend straight down: their (x, y) stays at
     the start bit for bit (no jet reaches them, nothing tilts them)."""
@@ -80,15 +137,17 @@ def test_vertical_moves_keep_every_column_where_it_was():
     policy = ChoreographyPolicy()
     policy.reset(config, state)
     start = state.uav.pos.copy()
-    seen_descent = False
-    for _ in range(150):
+    steps = 0
+    while policy.phase[0] == DESCEND:
         state, _, _ = engine.step(config, state, policy.act(config, state), reward_fn=no_reward)
-        vertical = np.isin(policy.mode, (WAIT, DESCEND, HOVER))
-        np.testing.assert_array_equal(state.uav.pos[..., :2][vertical], start[..., :2][vertical])
-        seen_descent |= bool((policy.mode == DESCEND).any())
-    assert seen_descent
-    hover = policy.mode == HOVER
-    assert np.all(state.uav.pos[..., 2][hover] > start[..., 2][hover] + 1.0)
+        np.testing.assert_array_equal(state.uav.pos[..., :2], start[..., :2])
+        steps += 1
+    assert steps > 50
+    hover = state.hovering
+    z_lane = policy.z_lane[:, None]
+    assert np.all(state.uav.pos[..., 2][hover] - z_lane > policy.params.clear_height)
+    np.testing.assert_allclose(state.uav.pos[..., 2][~hover], np.broadcast_to(
+        z_lane, hover.shape)[~hover], atol=0.03)
     assert not state.collided.any()
     assert np.all(state.dw_lin == 0.0)  # nobody has been under a jet
 
@@ -102,18 +161,24 @@ def test_golden_episodes_and_batch_independence():
     assert runs[0] == runs[1]
     assert [r["success"] for r in runs[0]] == [True] * 6
     assert [round(r["transition_time"], 2) for r in runs[0]] == [
-        16.21, 14.81, 10.83, 19.03, 13.65, 15.65]
+        13.03, 12.86, 13.78, 14.27, 14.21, 13.26]
 
 
-def test_climbers_leave_through_their_goal():
-    config = _literal()
+def test_travellers_arrive_on_the_final_climb_in_time_at_n_30():
+    """At N = 30, the paper's density, every traveller is latched on the last climb,
+    all at one height, within the scenario's 20 s."""
+    config = _literal(30)
     state = engine.reset(config, [np.random.default_rng(100000)])
     policy = ChoreographyPolicy()
     policy.reset(config, state)
+    travel = ~state.hovering
     while not state.done[0]:
+        before = state.arrived.copy()
         state, _, _ = engine.step(config, state, policy.act(config, state), reward_fn=no_reward)
-        climbing = policy.mode == CLIMB
-        # a climber holds its goal's (x, y) and is latched once above the goal's height
-        above = climbing & (state.uav.pos[..., 2] > state.goal[..., 2] + 0.2)
-        assert np.all(state.arrived[above])
-    assert state.success[0]
+        new = state.arrived & ~before
+        assert np.all(policy.phase[np.flatnonzero(new.any(-1))] == CLIMB)
+        if policy.phase[0] == CLIMB:
+            z = state.uav.pos[0, travel[0], 2]
+            assert z.max() - z.min() < 0.02  # one height
+    assert state.success[0] and state.t[0] < config.max_time
+    assert not state.collided.any()
