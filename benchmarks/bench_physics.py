@@ -13,12 +13,14 @@ default (``"jet"``) and the pre-calibration ``"bounded"`` model, in the same run
 are also timed with the all-pairs search beside them (the same forces, bit for bit).
 The last rows time a whole env step at N = 1000 (the ``swarm`` scenario flown to its
 goals: physics, collisions, statistics, reward and the observation) against its physics
-step alone, on the same states.
+step alone, on the same states. The cases' times are the best chunk's (``time_it``);
+the env rows' are means over the flight.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import time
 
@@ -41,15 +43,25 @@ def scene(b: int, n: int, rng: np.random.Generator) -> UAVState:
     return UAVState.at_rest(pos)
 
 
+CHUNK = 0.05  # s: the calls of one timed chunk
+
+
 def time_it(fn, seconds: float) -> float:
+    """Seconds per call: the best chunk's mean over ``seconds`` of chunks of about
+    ``CHUNK`` s each, as ``timeit`` reports the best of its repeats (the shared machine's
+    noise only ever slows a chunk; until the twenty-sixth session the mean of one
+    ``seconds``-long run, which that noise moved by 10-30% between runs)."""
     fn()  # warm-up (and numba compilation)
-    n, start = 0, time.perf_counter()
-    while True:
-        fn()
-        n += 1
-        elapsed = time.perf_counter() - start
-        if elapsed >= seconds:
-            return elapsed / n
+    start = time.perf_counter()
+    fn()
+    calls = max(1, int(CHUNK / max(time.perf_counter() - start, 1e-7)))
+    best, end = math.inf, time.perf_counter() + seconds
+    while time.perf_counter() < end or best == math.inf:
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / calls)
+    return best
 
 
 def _time_step(b, n, model, seconds, quad, all_pairs: bool):

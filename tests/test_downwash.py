@@ -349,6 +349,56 @@ def test_grid_search_equals_all_pairs_bit_for_bit(model, stack_rule):
         downwash_effect(pos, rot, thrust, params, search="kd")
 
 
+@settings(max_examples=300, deadline=None)
+@given(wx=st.floats(-3, 3), wy=st.floats(-3, 3), tilt=st.floats(0, 1.4),
+       heading=st.floats(0, 2 * math.pi), big_r=st.floats(0.01, 1.5),
+       rb=st.sampled_from([0.0, 0.05, 0.2256, 0.6]), depth_max=st.floats(0.0, 20.0))
+def test_depth_interval_holds_every_depth_the_cone_covers(wx, wy, tilt, heading, big_r, rb,
+                                                          depth_max):
+    """The grid's per-column depth band: every sampled depth at which the cone's reach
+    covers the point lies in the returned interval, and its ends are (nearly) covered."""
+    from dwenv.physics.downwash import _depth_interval
+
+    s_tilt = math.sin(tilt)
+    hx, hy = s_tilt * math.cos(heading), s_tilt * math.sin(heading)
+    lo, hi = _depth_interval(wx, wy, hx, hy, hx * hx + hy * hy, big_r, rb, depth_max)
+    d = np.linspace(0.0, depth_max, 4001)
+    gap = np.hypot(wx + d * hx, wy + d * hy) - (big_r + rb * d)
+    covered = d[gap <= 0.0]
+    if covered.size:
+        assert lo - 1e-9 <= covered.min() and covered.max() <= hi + 1e-9
+    if lo <= hi:  # no wider than the covered depths (to the sampling's step)
+        step = depth_max / 4000 + 1e-9
+        for end in (lo, hi):
+            g = math.hypot(wx + end * hx, wy + end * hy) - (big_r + rb * end)
+            assert g <= 1e-9 * (1 + depth_max) + step * (s_tilt + rb)
+    else:
+        assert covered.size == 0
+
+
+@pytest.mark.parametrize("model", ["jet", "bounded"])
+def test_grid_equals_all_pairs_dense_and_sparse(model):
+    """Columns of several UAVs each (a scene ten times the benchmark's density), one UAV
+    a column (sparse), tilts near the point where the cone search gives up, sources at
+    the scene's edges: the same bits as all pairs."""
+    from dwenv.physics.downwash import downwash_effect, jet_hits
+    from dwenv.physics.rotation import rotation_matrix
+
+    rng = np.random.default_rng(23)
+    params = DownwashParams(force_model=model)
+    for n, side, tilt in ((300, 1.5, 0.4), (300, 20.0, 0.4), (200, 3.0, 1.45)):
+        pos = rng.uniform([0, 0, 0.2], [side, side, 0.2 + side / 2], size=(2, n, 3))
+        pos[:, :4, :2] = [[0.0, 0.0], [side, side], [0.0, side], [side, 0.0]]  # corners
+        rot = rotation_matrix(rng.uniform(-tilt, tilt, size=(2, n, 2)))
+        thrust = rng.uniform(2.0, 20.0, size=(2, n))
+        a = downwash_effect(pos, rot, thrust, params, search="all_pairs")
+        g = downwash_effect(pos, rot, thrust, params, search="grid")
+        assert np.array_equal(a[0], g[0]) and np.array_equal(a[1], g[1]), (n, side, tilt)
+        assert np.count_nonzero(a[0]) > 0
+        h = jet_hits(pos, rot, params, search="all_pairs")
+        assert np.array_equal(h, jet_hits(pos, rot, params, search="grid"))
+
+
 def test_jet_hits_grid_equals_all_pairs():
     from dwenv.physics.downwash import jet_hits
     from dwenv.physics.rotation import rotation_matrix

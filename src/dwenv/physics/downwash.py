@@ -36,6 +36,7 @@ from dwenv.physics.vehicles import Vehicle, get_vehicle
 _SIN_10 = math.sin(math.radians(10.0))
 _SIN_80 = math.sin(math.radians(80.0))
 STACK_SHADOW, STACK_ATTENUATE, STACK_ADD = (STACK_RULES.index(r) for r in STACK_RULES)
+CELL_REACH = 2.5  # grid columns: this many times the narrowest jet's reach at its source
 
 
 @numba.njit(cache=True, inline="always")
@@ -146,8 +147,10 @@ def _build_grid(pos_b, cell, start, items, cell_of):
 
 
 @numba.njit(cache=True)
-def _columns(pos_b, start, items, cell_of):
-    """The column grid of one episode: about one UAV a column, at most 4 N columns.
+def _columns(pos_b, start, items, cell_of, min_cell):
+    """The column grid of one episode: columns of side ``min_cell`` (the reach of a jet
+    at its source, times ``CELL_REACH``), or wider where the scene holds fewer than one
+    UAV per column that wide; at most 4 N columns.
 
     Returns (x0, y0, nx, ny, cell, lowest z)."""
     n = pos_b.shape[0]
@@ -156,7 +159,7 @@ def _columns(pos_b, start, items, cell_of):
         zlo = min(zlo, pos_b[j, 2])
         xlo, xhi = min(xlo, pos_b[j, 0]), max(xhi, pos_b[j, 0])
         ylo, yhi = min(ylo, pos_b[j, 1]), max(yhi, pos_b[j, 1])
-    cell = max(math.sqrt(max((xhi - xlo) * (yhi - ylo), 1e-12) / n), 0.05)
+    cell = max(math.sqrt(max((xhi - xlo) * (yhi - ylo), 1e-12) / n), min_cell, 0.05)
     while (int((xhi - xlo) / cell) + 1) * (int((yhi - ylo) / cell) + 1) > 4 * n:
         cell *= 1.5
     x0, y0, nx, ny = _build_grid(pos_b, cell, start, items, cell_of)
@@ -170,64 +173,109 @@ def _deeper(depth, idx, a, b):
     return depth[a] > depth[b] or (depth[a] == depth[b] and idx[a] > idx[b])
 
 
-@numba.njit(cache=True)
-def _capsule_candidates(pos_b, i, hx, hy, depth_max, ra, rb, den, s_tilt, x0, y0, nx, ny,
-                        cell, start, items, cand):
-    """UAVs the jet of UAV i can touch: within its reach ``ra + rb d`` of the jet axis at
-    their depth ``d`` below it (``d <= depth_max``), the axis tilted by ``s_tilt`` (the
-    sine of its angle from the vertical, ``den = a_z - rb s_tilt > 0``) with horizontal
-    run ``(-hx, -hy)`` per metre of depth. Returns their number; they are in cell order.
+@numba.njit(cache=True, inline="always")
+def _depth_interval(wx, wy, hx, hy, s2, big_r, rb, depth_max):
+    """The depths ``d`` in ``[0, depth_max]`` at which ``|w + d a_h| <= big_r + rb d``:
+    where a disc of reach ``big_r + rb d`` about the axis' horizontal trace
+    ``-d a_h`` (``a_h = (hx, hy)``, ``s2 = |a_h|^2``) covers the point ``w``.
 
-    Seen from above, such a UAV lies within ``reach(depth_max)`` of the axis' horizontal
-    trace (a capsule) and, in a cell at least ``h`` from that trace, at a depth of at
-    least ``d_lo = (h - ra) / rb``; its height is then at most ``z_i - d_lo den + ra
-    s_tilt`` (its offset from the axis, at most the reach, tilts by ``s_tilt``). Cells
-    list their UAVs from the lowest up, so each cell's scan stops at the first UAV above
-    that height: the cone, not its bounding cylinder, is searched. Every bound carries a
-    rounding margin; the kernel's exact tests follow.
+    ``|w + d a_h| - (big_r + rb d)`` is convex in ``d`` (a norm of an affine map less an
+    affine map), so the depths form one interval; squared, the condition is the
+    quadratic ``A d^2 + 2 B d + C <= 0`` with ``A = s2 - rb^2``. Returns ``(lo, hi)``,
+    ``lo > hi`` when there is none. The caller widens ``big_r`` by a rounding margin."""
+    a = s2 - rb * rb
+    bq = wx * hx + wy * hy - big_r * rb
+    c = wx * wx + wy * wy - big_r * big_r
+    disc = bq * bq - a * c
+    if disc < 0.0:
+        # no root: the sign of A everywhere (A = 0 leaves B = 0 here, and C's sign)
+        return (0.0, depth_max) if a < 0.0 or (a == 0.0 and c <= 0.0) else (1.0, 0.0)
+    sq = math.sqrt(disc)
+    q = -(bq + sq) if bq >= 0.0 else -(bq - sq)  # the roots are q / A and C / q
+    if a == 0.0:
+        if q == 0.0:  # A = B = 0: C alone
+            return (0.0, depth_max) if c <= 0.0 else (1.0, 0.0)
+        r = c / q  # the linear case: one root, f = 2 B d + C
+        return (max(r, 0.0), depth_max) if bq < 0.0 else (0.0, min(r, depth_max))
+    r1 = q / a
+    r2 = c / q if q != 0.0 else r1
+    lo, hi = min(r1, r2), max(r1, r2)
+    if a > 0.0:  # between the roots
+        return max(lo, 0.0), min(hi, depth_max)
+    # A < 0: outside the roots; one side lies at negative reach, so the hull of the two
+    # pieces within [0, depth_max] is the interval (both kept: rounding stays covered)
+    first = lo >= 0.0
+    last = hi <= depth_max
+    if first and last:
+        return 0.0, depth_max
+    if first:
+        return 0.0, min(lo, depth_max)
+    if last:
+        return max(hi, 0.0), depth_max
+    return 1.0, 0.0
+
+
+@numba.njit(cache=True)
+def _cone_candidates(pos_b, i, hx, hy, az, s_tilt, depth_max, ra, rb, x0, y0, nx, ny,
+                     cell, start, items, cand):
+    """UAVs the jet of UAV i can touch: at a depth ``d`` in ``[0, depth_max]`` below it
+    along its axis ``a = (hx, hy, az)`` (the body z axis; ``s_tilt = |a_h|``), and within
+    its reach ``ra + rb d`` of the axis there. Returns their number; they are in cell
+    order.
+
+    Seen from above, such a UAV lies within the reach of the axis' horizontal trace
+    ``p_i - d a_h``. For each column near the trace, the depths at which the reach (plus
+    the column's half-diagonal) covers the column's centre form one interval
+    ``[d_lo, d_hi]`` (:func:`_depth_interval`), and a UAV hit there has a height within
+    ``z_i - d a_z +- reach(d_hi) s_tilt`` (its offset from the axis, at most the reach,
+    tilts by ``s_tilt``). Columns list their UAVs from the lowest up, so each column's
+    scan skips those below that band and stops at the first above it; each UAV in the
+    band then passes the cone test itself. Every bound carries a rounding margin
+    (``tol``); the kernel's exact tests follow.
 
     Unsorted on purpose: a source adds one push to each UAV it hits, so the order of its
     hits changes no sum, and the stack rule orders them by (depth, index) itself."""
-    ax, ay, az = pos_b[i, 0], pos_b[i, 1], pos_b[i, 2]
+    ax, ay, az_i = pos_b[i, 0], pos_b[i, 1], pos_b[i, 2]
     bx, by = ax - depth_max * hx, ay - depth_max * hy
     reach = ra + rb * depth_max
-    r = reach + 1e-9 * (1.0 + reach)  # rounding margin: the exact tests follow
+    tol = 1e-7 * (1.0 + reach + depth_max)  # rounding margin: the exact tests follow
+    r = reach + tol
     lo_x = int(math.floor((min(ax, bx) - r - x0) / cell))
     hi_x = int(math.floor((max(ax, bx) + r - x0) / cell))
     lo_y = int(math.floor((min(ay, by) - r - y0) / cell))
     hi_y = int(math.floor((max(ay, by) + r - y0) / cell))
-    sx, sy = bx - ax, by - ay
-    s2 = sx * sx + sy * sy
-    half_diag = 0.70710679 * cell + 1e-9 * (1.0 + reach)  # >= sqrt(2) / 2 cell
-    z_high = az + ra * s_tilt + 1e-9 * (1.0 + abs(az) + reach)  # the bound at d_lo = 0
-    far = (r + half_diag) ** 2  # cells whose centre is farther hold no candidate
-    near = (ra + half_diag) ** 2 if rb > 0.0 else math.inf  # d_lo = 0 this close
+    s2 = hx * hx + hy * hy
+    half_diag = 0.70710679 * cell + tol  # >= sqrt(2) / 2 cell
+    big_r = ra + half_diag + tol
+    z_high = az_i + reach * s_tilt + tol  # no UAV above this is within reach
     m = 0
     for cx in range(max(lo_x, 0), min(hi_x, nx - 1) + 1):
-        qx = x0 + (cx + 0.5) * cell - ax
+        wx = x0 + (cx + 0.5) * cell - ax
         for cy in range(max(lo_y, 0), min(hi_y, ny - 1) + 1):
             c = cx * ny + cy
             if start[c] == start[c + 1] or pos_b[items[start[c]], 2] > z_high:
                 continue  # empty, or its lowest UAV above any the cone reaches
-            # the cell's least distance from the trace, from its centre's
-            qy = y0 + (cy + 0.5) * cell - ay
-            t = 0.0 if s2 <= 0.0 else min(max((qx * sx + qy * sy) / s2, 0.0), 1.0)
-            dist2 = (qx - t * sx) ** 2 + (qy - t * sy) ** 2
-            if dist2 > far:
-                continue
-            z_top = z_high
-            if dist2 > near:
-                z_top -= (math.sqrt(dist2) - half_diag - ra) / rb * den
+            wy = y0 + (cy + 0.5) * cell - ay
+            d_lo, d_hi = _depth_interval(wx, wy, hx, hy, s2, big_r, rb, depth_max)
+            if d_lo > d_hi + tol:
+                continue  # the cone never covers this column
+            lift = (ra + rb * d_hi) * s_tilt + tol
+            z_top = az_i - max(d_lo - tol, 0.0) * az + lift
+            z_bot = az_i - (d_hi + tol) * az - lift
             for q in range(start[c], start[c + 1]):
                 j = items[q]
-                if pos_b[j, 2] > z_top:
-                    break  # this and every UAV above it in the cell are out of reach
-                if j == i:
+                zj = pos_b[j, 2]
+                if zj > z_top:
+                    break  # this and every UAV above it in the column are out of reach
+                if zj < z_bot or j == i:
                     continue
-                ux, uy = pos_b[j, 0] - ax, pos_b[j, 1] - ay
-                t = 0.0 if s2 <= 0.0 else min(max((ux * sx + uy * sy) / s2, 0.0), 1.0)
-                ddx, ddy = ux - t * sx, uy - t * sy
-                if ddx * ddx + ddy * ddy <= r * r:
+                ex, ey, ez = pos_b[j, 0] - ax, pos_b[j, 1] - ay, zj - az_i
+                depth = -(hx * ex + hy * ey + az * ez)
+                if depth < -tol or depth > depth_max + tol:
+                    continue
+                rho2 = ex * ex + ey * ey + ez * ez - depth * depth
+                reach_j = ra + rb * max(depth, 0.0) + tol
+                if rho2 <= reach_j * reach_j + tol:
                     cand[m] = j
                     m += 1
     return m
@@ -255,6 +303,13 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
         r_max = max(r_max, radius[j])
     k_sigma = 4.0 * spread * _HALF_TO_SIGMA  # reach grows 4 sigma per metre of depth
     sigma_cut = r_max / math.sqrt(2.0 * cutoff)  # no share above the cutoff beyond it
+    # columns about as wide as the narrowest jet's reach at its source
+    min_cell = 0.0
+    if grid:
+        src_min = math.inf  # the narrowest jet at its source: r_i (paper, bounded) or
+        for j in range(n_uav):  # 4 sigma(0) = k_sigma origin_i r_i (jet)
+            src_min = min(src_min, (k_sigma * origin[j] if jet else 1.0) * radius[j])
+        min_cell = CELL_REACH * (r_max + src_min)
     x0 = y0 = zlo = 0.0
     nx = ny = 1
     cell = 1.0
@@ -270,7 +325,7 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
     order = np.empty(n_uav, dtype=np.int64)
     for b in range(n_batch):
         if grid:
-            x0, y0, nx, ny, cell, zlo = _columns(pos[b], start, items, cell_of)
+            x0, y0, nx, ny, cell, zlo = _columns(pos[b], start, items, cell_of, min_cell)
         for i in range(n_uav):
             t_i = thrust[b, i]
             if t_i <= 0.0:
@@ -316,9 +371,8 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
                     box = (d_max * abs(r02) + 2.0 * reach_max) * (
                         d_max * abs(r12) + 2.0 * reach_max)
                     if box < 0.25 * nx * ny * cell * cell:
-                        m = _capsule_candidates(pos[b], i, r02, r12, d_max, ra, rb, den,
-                                                s_tilt, x0, y0, nx, ny, cell, start, items,
-                                                cand)
+                        m = _cone_candidates(pos[b], i, r02, r12, r22, s_tilt, d_max, ra,
+                                             rb, x0, y0, nx, ny, cell, start, items, cand)
                         use_cand = True
             # j: every UAV in index order, or the grid's candidates in cell order (each j
             # gets one push from source i, so the order changes no sum)
@@ -446,7 +500,8 @@ def _jet_hits_kernel(pos, rot, hit_r2, tilt, use_grid, hits):
         nx = ny = 1
         cell = 1.0
         if use_grid:
-            x0, y0, nx, ny, cell, zlo = _columns(pos[b], start, items, cell_of)
+            x0, y0, nx, ny, cell, zlo = _columns(pos[b], start, items, cell_of,
+                                                 CELL_REACH * reach)
         for i in range(n_uav):
             m = n_uav
             use_cand = False
@@ -457,8 +512,8 @@ def _jet_hits_kernel(pos, rot, hit_r2, tilt, use_grid, hits):
                     d_max = max(((pos[b, i, 2] - zlo) + reach * s_tilt) / a_z, 0.0)
                     hx = rot[b, i, 0, 2] if tilt else 0.0
                     hy = rot[b, i, 1, 2] if tilt else 0.0
-                    m = _capsule_candidates(pos[b], i, hx, hy, d_max, reach, 0.0, a_z,
-                                            s_tilt, x0, y0, nx, ny, cell, start, items, cand)
+                    m = _cone_candidates(pos[b], i, hx, hy, a_z, s_tilt, d_max, reach,
+                                         0.0, x0, y0, nx, ny, cell, start, items, cand)
                     use_cand = True
             for q in range(m):
                 j = cand[q] if use_cand else q
