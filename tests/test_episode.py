@@ -25,6 +25,9 @@ def test_planted_collision_is_detected_and_ends_the_episode():
     obs, rew, term, trunc, info = e.step(still(e))
     assert info["uav_0"]["collided"] and info["uav_0"]["collided_with"] == ["uav_1"]
     assert info["uav_1"]["collided_with"] == ["uav_0"] and not info["uav_2"]["collided"]
+    assert info["uav_2"]["collided_with"] == []
+    info["uav_2"]["collided_with"].append("x")  # each agent's list is its own
+    assert info["uav_0"]["collided_with"] == ["uav_1"] and info["uav_1"]["collided_with"] == ["uav_0"]
     assert all(term.values()) and not any(trunc.values()) and e.agents == []
     ep = info["uav_2"]["episode_stats"]
     assert ep["collisions"] == 1 and ep["collided_uavs"] == [0, 1] and not ep["success"]

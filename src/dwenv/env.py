@@ -46,7 +46,7 @@ class DownwashParallelEnv(ParallelEnv):
     are truncated at ``max_time``. A UAV that has arrived keeps flying under its policy.
 
     **Info**: every step each agent's info has ``arrived``, ``collided``,
-    ``collided_with``, ``in_downwash``, ``dw_acc`` and ``dist_to_goal``; the last step
+    ``collided_with``, ``ground``, ``in_downwash``, ``dw_acc`` and ``dist_to_goal``; the last step
     adds ``episode_stats`` with the episode statistics (not ``episode``, which SB3 and
     Gymnasium reserve for Monitor-style return and length).
 
@@ -140,8 +140,8 @@ class DownwashParallelEnv(ParallelEnv):
         rewards = dict(zip(self.possible_agents, reward[0].tolist(), strict=True))
         term = bool(events.terminated[0])
         trunc = bool(events.truncated[0])
-        terminations = {a: term for a in self.agents}
-        truncations = {a: trunc for a in self.agents}
+        terminations = dict.fromkeys(self.agents, term)
+        truncations = dict.fromkeys(self.agents, trunc)
         infos = self._infos(events)
         if term or trunc:
             summary = engine.episode_summary(self.config, s, 0)
@@ -156,6 +156,14 @@ class DownwashParallelEnv(ParallelEnv):
         if not isinstance(actions, dict):
             raise ValueError(f"actions must be a dict {{agent: action}}, got "
                              f"{type(actions).__name__}")
+        n = len(self.possible_agents)
+        if actions.keys() == self._index.keys():  # fast path: every agent, well formed
+            try:
+                act = np.asarray([actions[a] for a in self.possible_agents], dtype=np.float64)
+            except (ValueError, TypeError):
+                act = None
+            if act is not None and act.shape == (n, 3) and np.isfinite(act).all():
+                return act
         unknown = [a for a in actions if a not in self._index]
         if unknown:
             raise ValueError(f"actions for unknown agent(s) {unknown}: agents are "
@@ -163,14 +171,6 @@ class DownwashParallelEnv(ParallelEnv):
         missing = [a for a in self.agents if a not in actions or actions[a] is None]
         if missing:
             raise ValueError(f"no action for live agent(s) {missing}")
-        n = len(self.possible_agents)
-        if len(actions) == n:  # fast path: every agent, well formed
-            try:
-                act = np.asarray([actions[a] for a in self.possible_agents], dtype=np.float64)
-            except (ValueError, TypeError):
-                act = None
-            if act is not None and act.shape == (n, 3) and np.isfinite(act).all():
-                return act
         act = np.zeros((n, 3))
         for a, value in actions.items():
             v = np.asarray(value, dtype=np.float64)
@@ -189,21 +189,21 @@ class DownwashParallelEnv(ParallelEnv):
     def _infos(self, events) -> dict:
         s = self._state
         names = self.possible_agents
-        partners: dict[int, list[str]] = {}
+        partners: list[list[str]] = [[] for _ in names]  # a list of its own per agent
         for _, i, j in events.collision_pairs:
-            partners.setdefault(int(i), []).append(names[j])
-            partners.setdefault(int(j), []).append(names[i])
+            partners[int(i)].append(names[j])
+            partners[int(j)].append(names[i])
         dw = np.linalg.norm(s.dw_lin[0], axis=-1)
         # Python scalars through tolist(): indexing numpy per agent cost 7 ms a step at N = 1000
         arrived, collided = s.arrived[0].tolist(), events.collided_now[0].tolist()
         ground, dist = events.ground_now[0].tolist(), s.dist[0].tolist()
         in_dw, dw_acc = (dw > 0.0).tolist(), dw.tolist()
-        return {
-            a: {"arrived": arr, "collided": col, "collided_with": partners.get(i, []),
-                "ground": gr, "in_downwash": ind, "dw_acc": acc, "dist_to_goal": d}
-            for i, (a, arr, col, gr, ind, acc, d) in enumerate(zip(
-                names, arrived, collided, ground, in_dw, dw_acc, dist, strict=True))
-        }
+        return dict(zip(names, [
+            {"arrived": arr, "collided": col, "collided_with": cw, "ground": gr,
+             "in_downwash": ind, "dw_acc": acc, "dist_to_goal": d}
+            for arr, col, cw, gr, ind, acc, d in zip(
+                arrived, collided, partners, ground, in_dw, dw_acc, dist, strict=True)
+        ], strict=True))
 
     def state(self) -> np.ndarray:
         """Global state: per UAV position, velocity, attitude, goal, downwash (14 each)."""
