@@ -11,8 +11,10 @@ from dwenv.experiments import table1
 
 
 def test_table1_command(tmp_path, capsys):
-    assert main(["table1", "--episodes", "3", "--out", str(tmp_path)]) == 0
-    out = capsys.readouterr().out
+    assert main(["table1", "--episodes", "3", "--no-progress", "--out", str(tmp_path)]) == 0
+    captured = capsys.readouterr()
+    out = captured.out
+    assert "ep/s" not in captured.err and "%|" not in captured.err  # no tqdm bar
     assert "success: every UAV arrived (latched, within 0.1 m)" in out
     assert out.count("flocking") >= 4 and out.count("orca") >= 4
     data = json.loads((tmp_path / "table1.json").read_text())

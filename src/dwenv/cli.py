@@ -288,7 +288,8 @@ def cmd_table1(args: argparse.Namespace) -> int:
     if args.fresh:
         _drop_journal(out)
     start = time.perf_counter()
-    rows = table1.run(cfg, workers=workers, out=out, address=args.address)
+    rows = table1.run(cfg, workers=workers, out=out, address=args.address,
+                      progress=not args.no_progress)
     wall = time.perf_counter() - start
     print(table1.format_table(rows, cfg))
     where = args.address or f"{workers or os.cpu_count()} worker(s)"
@@ -685,6 +686,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_engine_args(p)
     p.add_argument("--out", default=None,
                    help="output folder (default: results/table1_paper_<config hash>)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_table1)
 
     p = sub.add_parser("generalise", help="a policy against baselines at N = 10, 20, 30 and "
