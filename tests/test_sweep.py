@@ -4,15 +4,19 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
+import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import pytest
 
 from dwenv.sweep import load_spec, run_sweep
+from dwenv.sweep.engine import check_cluster
 from dwenv.sweep.store import read_lines
 
 SPEC = {"episodes": 4, "chunk": 2, "policies": ["orca", "flocking"],
@@ -68,8 +72,6 @@ def test_cells_are_written_whole_with_config_version_and_episode_seeds(tmp_path)
 
 def test_ray_workers_give_the_in_process_records():
     pytest.importorskip("ray")
-    import tempfile
-
     with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
         serial = run_sweep(SPEC, a, workers=1, progress=False)
         ray_run = run_sweep(SPEC, b, workers=2, progress=False)
@@ -100,6 +102,81 @@ def test_a_killed_sweep_resumes_and_equals_an_unbroken_one(tmp_path):
     unbroken = run_sweep(SPEC, tmp_path / "unbroken", workers=1, progress=False)
     by_key = {r["cell"]: r for r in after}
     assert _strip([by_key[r["cell"]] for r in unbroken]) == _strip(unbroken)
+
+
+def test_a_sweep_joins_a_running_cluster(tmp_path):
+    """``--address`` joins a cluster started apart (``ray start --head``) and gives the
+    in-process records; the head is this test's own process group, killed at the end,
+    so no other Ray instance on the machine is touched (``ray stop`` would stop all)."""
+    ray = pytest.importorskip("ray")
+    if ray.is_initialized():  # an earlier test's local instance, started in this process
+        ray.shutdown()
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    ray_bin = str(Path(sys.executable).parent / "ray")
+    # its own temp dir (short: Ray's socket paths must fit), so that the machine's record
+    # of its latest cluster (what --address auto reads) is left alone
+    temp = tempfile.mkdtemp(prefix="dwray", dir="/tmp")
+    head = subprocess.Popen([ray_bin, "start", "--head", "--block", f"--port={port}",
+                             "--num-cpus=2", "--include-dashboard=false",
+                             "--disable-usage-stats", f"--temp-dir={temp}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    address = f"127.0.0.1:{port}"
+    try:
+        deadline = time.time() + 120
+        while subprocess.run([ray_bin, "status", f"--address={address}"],
+                             capture_output=True).returncode != 0:
+            assert time.time() < deadline and head.poll() is None, "the Ray head did not start"
+            time.sleep(0.5)
+        spec = tmp_path / "spec.json"
+        spec.write_text(json.dumps(SPEC))
+        res = subprocess.run([sys.executable, "-m", "dwenv.cli", "sweep", str(spec), "--out",
+                              str(tmp_path / "cluster"), "--address", address,
+                              "--no-progress"], capture_output=True, text=True, timeout=600)
+        assert res.returncode == 0, res.stderr[-2000:]
+    finally:
+        os.killpg(head.pid, signal.SIGKILL)
+        head.wait(timeout=60)
+        shutil.rmtree(temp, ignore_errors=True)
+    joined = read_lines(tmp_path / "cluster" / "cells.jsonl")
+    serial = run_sweep(SPEC, tmp_path / "serial", workers=1, progress=False)
+    by_key = {r["cell"]: r for r in joined}
+    assert len(joined) == 12 and _strip([by_key[r["cell"]] for r in serial]) == _strip(serial)
+    # a cluster that is not there is a prompt error (ray.init alone would retry without
+    # end), not a hang or a silent local run
+    res = subprocess.run([sys.executable, "-m", "dwenv.cli", "sweep", str(spec), "--out",
+                          str(tmp_path / "none"), "--address", address, "--no-progress"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and f"no Ray cluster answers at {address}" in res.stderr
+    assert not (tmp_path / "none" / "cells.jsonl").exists()
+    with pytest.raises(ValueError, match=r"address = 'head:port': expected 'auto', HOST:PORT"):
+        check_cluster("head:port")
+
+
+def test_a_local_sweep_starts_its_own_instance_beside_a_stale_cluster_record(tmp_path):
+    """A `ray start` head killed without `ray stop` leaves its address recorded
+    (``ray_current_cluster`` in Ray's temp dir), and a plain ``ray.init`` would join that
+    dead head; without --address the sweep starts an instance of its own."""
+    pytest.importorskip("ray")
+    temp = tempfile.mkdtemp(prefix="dwray", dir="/tmp")  # Ray's temp dir for the child
+    try:
+        os.makedirs(os.path.join(temp, "ray"))
+        with socket.socket() as sock:  # a port nothing listens on
+            sock.bind(("127.0.0.1", 0))
+            dead = f"127.0.0.1:{sock.getsockname()[1]}"
+        Path(temp, "ray", "ray_current_cluster").write_text(dead)
+        spec = tmp_path / "spec.json"
+        spec.write_text(json.dumps({**SPEC, "policies": ["orca"]}))
+        res = subprocess.run([sys.executable, "-m", "dwenv.cli", "sweep", str(spec), "--out",
+                              str(tmp_path / "local"), "--workers", "2", "--no-progress"],
+                             capture_output=True, text=True, timeout=600,
+                             env={**os.environ, "RAY_TMPDIR": temp})
+        assert res.returncode == 0, res.stderr[-2000:]
+    finally:
+        shutil.rmtree(temp, ignore_errors=True)
+    assert len(read_lines(tmp_path / "local" / "cells.jsonl")) == 6
 
 
 def test_sweep_plot_and_summary(tmp_path, capsys):

@@ -760,8 +760,8 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as exc:  # bad configuration: say what, not a traceback
-        print(f"dwenv {args.command}: error: {exc}", file=sys.stderr)
+    except (ValueError, ConnectionError) as exc:  # bad configuration or no cluster there:
+        print(f"dwenv {args.command}: error: {exc}", file=sys.stderr)  # say what, no traceback
         return 2
 
 

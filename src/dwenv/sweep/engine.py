@@ -15,6 +15,7 @@ results, only how the work is spread.
 from __future__ import annotations
 
 import os
+import socket
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -54,6 +55,46 @@ def cell_record(cell: Cell, chunks: Sequence[dict]) -> dict:
     return json.loads(dumps(record, indent=None))
 
 
+# how long a cluster's head may take to accept a connection before it counts as absent
+CONNECT_TIMEOUT_S = 10.0
+
+
+def check_cluster(address: str, timeout: float = CONNECT_TIMEOUT_S) -> str:
+    """The ``HOST:PORT`` behind ``address`` (``"auto"``: the latest ``ray start`` on this
+    machine, as Ray finds it; ``"ray://HOST:PORT"``: a Ray Client server), once a TCP
+    connection to it succeeds. ``ray.init`` itself retries an absent head without end.
+
+    Raises:
+        ValueError: ``address`` is not ``"auto"``, ``HOST:PORT`` or ``ray://HOST:PORT``.
+        ConnectionError: nothing answers there within ``timeout`` seconds, or ``"auto"``
+            finds no cluster.
+    """
+    hostport = address
+    if address == "auto":
+        try:
+            from ray._private.services import canonicalize_bootstrap_address_or_die
+        except ImportError:  # another Ray layout: leave the search to ray.init
+            return address
+        try:
+            hostport = canonicalize_bootstrap_address_or_die("auto")
+        except ConnectionError as exc:
+            raise ConnectionError(f"address 'auto': {exc}") from None
+    hostport = hostport.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not (sep and host and port.isdigit()):
+        raise ValueError(f"address = {address!r}: expected 'auto', HOST:PORT or "
+                         "ray://HOST:PORT")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        where = hostport if hostport == address else f"{hostport} (from {address!r})"
+        raise ConnectionError(
+            f"no Ray cluster answers at {where} within {timeout:g} s "
+            f"({exc.strerror or exc}): start one there with `ray start --head`, or leave "
+            "out the address to run on a local instance") from None
+    return hostport
+
+
 def _ray(address: str | None, workers: int | None):
     try:
         import ray
@@ -62,9 +103,12 @@ def _ray(address: str | None, workers: int | None):
                                   "(ray is missing): pip install 'dwenv[sweep]'") from None
     if not ray.is_initialized():
         if address:
+            check_cluster(address)
             ray.init(address=address, configure_logging=False, log_to_driver=False)
         else:
-            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False,
+            # "local": always a new instance of its own, never a cluster that `ray start`
+            # left recorded on this machine (running, or stale after a kill)
+            ray.init(address="local", num_cpus=workers or os.cpu_count(), include_dashboard=False,
                      configure_logging=False, log_to_driver=False)
     return ray
 
