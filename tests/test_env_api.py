@@ -123,6 +123,8 @@ def test_bad_input_errors():
         e.step({a: v for a, v in ok.items() if a != "uav_3"})
     with pytest.raises(ValueError, match=r"no action for live agent\(s\) \['uav_3'\]"):
         e.step({**ok, "uav_3": None})  # every agent named, one without an action
+    with pytest.raises(ValueError, match=r"action of uav_1 = 'abc': expected 3 finite numbers"):
+        e.step({**ok, "uav_1": "abc"})
     with pytest.raises(ValueError, match="unknown agent 'bob'"):
         e.observation_space("bob")
     # out-of-range finite actions are clipped, not rejected

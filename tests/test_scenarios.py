@@ -157,5 +157,9 @@ def test_swarm_refuses_bad_params():
 
     with pytest.raises(ValueError, match=r"jitter = 0.8: must be in \[0, spacing / 2 = 0.75\)"):
         make_scenario("swarm", jitter=0.8)
+    with pytest.raises(ValueError, match=r"jitter = 0.1: .* \(spacing = 0.1; a denser swarm "
+                                         r"needs a smaller jitter too\)"):
+        make_scenario("swarm", spacing=0.1)  # the default jitter, too wide for it
+    assert make_scenario("swarm", spacing=0.1, jitter=0.02).spacing == 0.1
     with pytest.raises(ValueError, match="goal"):
         make_scenario("swarm", goal="helix")

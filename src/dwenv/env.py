@@ -173,7 +173,11 @@ class DownwashParallelEnv(ParallelEnv):
             raise ValueError(f"no action for live agent(s) {missing}")
         act = np.zeros((n, 3))
         for a, value in actions.items():
-            v = np.asarray(value, dtype=np.float64)
+            try:
+                v = np.asarray(value, dtype=np.float64)
+            except (ValueError, TypeError):
+                raise ValueError(f"action of {a} = {value!r}: expected 3 finite numbers "
+                                 "(a (3,) array)") from None
             if v.shape != (3,):
                 raise ValueError(f"action of {a} has shape {v.shape}: expected (3,)")
             if not np.isfinite(v).all():

@@ -207,7 +207,8 @@ class StackScenario:
         _positive(self, "gap", "length", "spacing", "altitude")
         if not 0.0 <= self.jitter < min(self.gap, self.spacing) / 4:
             raise ValueError(f"StackScenario.jitter = {self.jitter!r}: must be in "
-                             f"[0, {min(self.gap, self.spacing) / 4})")
+                             f"[0, min(gap, spacing) / 4 = {min(self.gap, self.spacing) / 4:g})"
+                             f" (gap = {self.gap!r}, spacing = {self.spacing!r})")
 
     @property
     def n_uavs(self) -> int:
@@ -365,7 +366,8 @@ class SwarmScenario:
         check_choice("SwarmScenario", "assignment", self.assignment, ("sorted", "random"))
         if not (isinstance(self.jitter, (int, float)) and 0.0 <= self.jitter < self.spacing / 2):
             raise ValueError(f"SwarmScenario.jitter = {self.jitter!r}: must be in "
-                             f"[0, spacing / 2 = {self.spacing / 2:g})")
+                             f"[0, spacing / 2 = {self.spacing / 2:g}) (spacing = "
+                             f"{self.spacing!r}; a denser swarm needs a smaller jitter too)")
 
     @property
     def n_uavs(self) -> int:
