@@ -99,7 +99,7 @@ def replay(path, out, fps: int = 25, every: int = 4, trail: int = 150,
             viewer.draw_frame(Frame(
                 t=float(data["t"][k]), pos=data["pos"][k], att=data["att"][k],
                 goal=data["goal"][k], dw_lin=data["dw_lin"][k], in_jet=data["in_jet"][k],
-                trail=data["pos"][max(0, k - trail):k + 1], **extra))
-            writer.grab_frame()
+                trail=data["pos"][max(0, k - trail):k + 1], **extra), render=False)
+            writer.grab_frame()  # renders the figure: once a frame
     viewer.close()
     return out

@@ -92,8 +92,10 @@ class Viewer:
         """Draw episode ``b`` of a batched core state; returns an RGB ``uint8`` image."""
         return self.draw_frame(Frame.from_state(state, b, trail))
 
-    def draw_frame(self, frame: Frame) -> np.ndarray:
-        """Draw one :class:`Frame`; returns an ``(H, W, 3)`` ``uint8`` image."""
+    def draw_frame(self, frame: Frame, render: bool = True) -> np.ndarray | None:
+        """Draw one :class:`Frame`; returns an ``(H, W, 3)`` ``uint8`` image, or, with
+        ``render=False``, only sets up the figure (``None``) for a caller that renders it
+        itself (a movie writer's ``grab_frame``), so that no frame is rendered twice."""
         from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
         ax = self.ax
@@ -177,6 +179,8 @@ class Viewer:
                      + f"   peak push {dw.max() / 9.81:.2f} g", fontsize=11)
         ax.legend(handles=self._legend_handles, loc="upper left", fontsize=8,
                   bbox_to_anchor=(0.0, 1.0))
+        if not render:
+            return None
         self.fig.canvas.draw()
         return np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()
 
