@@ -12,17 +12,28 @@ from dwenv.policy import acceleration_to_action, run_parallel
 from dwenv.rendering.recorder import EpisodeRecorder, replay
 
 
-def test_record_and_replay_gif(tmp_path, capsys):
+def test_record_and_replay_gif(tmp_path, capsys, monkeypatch):
     npz = tmp_path / "ep.npz"
     assert main(["record", "--scenario", "fig4", "--max-time", "1.0", "--out", str(npz)]) == 0
     data = np.load(npz)
     assert data["pos"].shape == (101, 2, 3)  # reset + 100 steps of the 1 s limit
     gif = tmp_path / "ep.gif"
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renders = []
+    real_draw = FigureCanvasAgg.draw
+
+    def counted(canvas):
+        renders.append(1)
+        return real_draw(canvas)
+
+    monkeypatch.setattr(FigureCanvasAgg, "draw", counted)
     assert main(["replay", str(npz), "--out", str(gif), "--every", "25"]) == 0
     from PIL import Image
 
     with Image.open(gif) as im:
         assert im.n_frames == 5
+    assert len(renders) == 5  # each frame rendered once, by the writer
     with pytest.raises(ValueError, match=r"must end in .gif or .mp4"):
         replay(npz, tmp_path / "ep.avi")
 
