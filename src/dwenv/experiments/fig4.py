@@ -261,9 +261,11 @@ def plot_fig4(metrics: dict, trajs: dict, config: Fig4Config, path: Path) -> Pat
         ax.set_ylabel("position (m)")
         ax.grid(alpha=0.3)
         m = metrics[case]
-        ax.text(0.02, 0.02, f"drop {m['drop']:.2f} m\nhoriz {m['horizontal']:.2f} m\n"
+        # lower right: the curves have settled there, clear of the top UAV's rise
+        ax.text(0.98, 0.04, f"drop {m['drop']:.2f} m\nhoriz {m['horizontal']:.2f} m\n"
                 f"back {_fmt(m['both_back'])} s", transform=ax.transAxes, fontsize=8,
-                va="bottom")
+                va="bottom", ha="right",
+                bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})
         ax2 = axes[1, col]
         ax2.plot(tr.pos[:, 0, 0], tr.pos[:, 0, 2], "k-", lw=1, label="top UAV")
         ax2.plot(tr.pos[:, 1, 0], tr.pos[:, 1, 2], "C3-", lw=1.5, label="bottom UAV")
