@@ -326,8 +326,12 @@ def plot_table(rows: list[dict], path: Path, downwash: str = "on (model jet)",
     axes[0].set_ylim(0, 100)
     tt = np.array([r["transition_time_mean"] for r in rows], dtype=float)
     tci = np.array([r["transition_time_ci95"] for r in rows], dtype=float)
-    err = np.nan_to_num([tt - tci[:, 0], tci[:, 1] - tt])
-    axes[1].bar(x, np.nan_to_num(tt), yerr=err, capsize=4, color="C1", label="dwenv")
+    some = np.isfinite(tt)  # rows with no successful episode have no transition time
+    err = np.nan_to_num([tt - tci[:, 0], tci[:, 1] - tt])[:, some]
+    axes[1].bar(x[some], tt[some], yerr=err, capsize=4, color="C1", label="dwenv")
+    for k in np.flatnonzero(~some):
+        axes[1].text(x[k], 0.2, "no success", rotation=90, ha="center", va="bottom",
+                     fontsize=7, color="0.4")
     axes[1].scatter(x, paper_tt, color="C3", marker="_",
                     s=400, zorder=3, label="paper")
     axes[1].set_ylabel("transition time (s), successful episodes")
