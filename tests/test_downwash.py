@@ -356,12 +356,19 @@ def test_grid_search_equals_all_pairs_bit_for_bit(model, stack_rule):
 def test_depth_interval_holds_every_depth_the_cone_covers(wx, wy, tilt, heading, big_r, rb,
                                                           depth_max):
     """The grid's per-column depth band: every sampled depth at which the cone's reach
-    covers the point lies in the returned interval, and its ends are (nearly) covered."""
+    covers the point lies in the returned interval, and its ends are (nearly) covered.
+
+    Called, as the kernel calls it, with the reach widened by a rounding margin: at a
+    point exactly on the cone's edge the quadratic's roots and a direct evaluation of
+    the distance can disagree in the last bits (found by this test: a tilt of 3e-49 rad
+    and a point exactly at the reach, where every depth is covered to rounding and the
+    roots give depth 0 alone)."""
     from dwenv.physics.downwash import _depth_interval
 
     s_tilt = math.sin(tilt)
     hx, hy = s_tilt * math.cos(heading), s_tilt * math.sin(heading)
-    lo, hi = _depth_interval(wx, wy, hx, hy, hx * hx + hy * hy, big_r, rb, depth_max)
+    wide = big_r + 1e-7 * (1.0 + big_r + depth_max)  # as _cone_candidates' tol
+    lo, hi = _depth_interval(wx, wy, hx, hy, hx * hx + hy * hy, wide, rb, depth_max)
     d = np.linspace(0.0, depth_max, 4001)
     gap = np.hypot(wx + d * hx, wy + d * hy) - (big_r + rb * d)
     covered = d[gap <= 0.0]
@@ -370,7 +377,7 @@ def test_depth_interval_holds_every_depth_the_cone_covers(wx, wy, tilt, heading,
     if lo <= hi:  # no wider than the covered depths (to the sampling's step)
         step = depth_max / 4000 + 1e-9
         for end in (lo, hi):
-            g = math.hypot(wx + end * hx, wy + end * hy) - (big_r + rb * end)
+            g = math.hypot(wx + end * hx, wy + end * hy) - (wide + rb * end)
             assert g <= 1e-9 * (1 + depth_max) + step * (s_tilt + rb)
     else:
         assert covered.size == 0
