@@ -133,7 +133,8 @@ def env_rows(steps: int) -> None:
           f"{cfg.scenario_obj.spacing} m, jet; {steps} steps flown to the goals, mean "
           f"{moved:.2f} m from the starts): {per_env * 1e3:.3f} ms "
           f"({cfg.n_uavs / per_env:,.0f} agent-steps/s); its physics step "
-          f"{per_phys * 1e3:.3f} ms; ratio {per_env / per_phys:.2f} (target <= 2); "
+          f"{per_phys * 1e3:.3f} ms ({cfg.n_uavs / per_phys:,.0f} agent-steps/s); "
+          f"ratio {per_env / per_phys:.2f} (target <= 2); "
           f"{memo.builds} list builds in {memo.queries} queries (observation and "
           "proximity, one each a step)")
     # the same step through the PettingZoo ParallelEnv: its per-agent dicts on top
