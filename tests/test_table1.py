@@ -98,3 +98,26 @@ def test_orca_cylinder_beats_sphere_on_the_first_20_table1_episodes_bounded():
     got = _orca_first_20("bounded")
     assert got["sphere"] == (0.05, 0.9, 0.05)
     assert got["cylinder"] == (0.25, 0.65, 0.1)
+
+
+def test_table1_plot_with_rows_that_never_succeed(tmp_path):
+    """A row with no successful episode has no transition time: it is labelled, drawn
+    inside the axes whatever their range (no layout warning), and the time axis starts
+    at 0."""
+    import warnings
+
+    nan = float("nan")
+    rows = [{"planner": "flocking", "shape": s, "r_alpha": r, "success_rate": 0.0,
+             "success_ci95": [0.0, 0.04], "paper_success_rate": 0.44,
+             "paper_transition_time": 7.0, "transition_time_mean": nan,
+             "transition_time_ci95": [nan, nan]} for s, r in (("sphere", 0.45),
+                                                             ("cylinder", 0.5))]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # tight_layout's "not applied" warning included
+        for k, tt in enumerate((None, 6.5)):  # none succeeds; one of two does
+            if tt is not None:
+                rows[1] = {**rows[1], "transition_time_mean": tt,
+                           "transition_time_ci95": [6.0, 7.0], "success_rate": 0.1,
+                           "success_ci95": [0.05, 0.2]}
+            path = table1.plot_table(rows, tmp_path / f"t{k}.png", criterion="c")
+            assert path.stat().st_size > 10_000

@@ -328,13 +328,15 @@ def plot_table(rows: list[dict], path: Path, downwash: str = "on (model jet)",
     tci = np.array([r["transition_time_ci95"] for r in rows], dtype=float)
     some = np.isfinite(tt)  # rows with no successful episode have no transition time
     err = np.nan_to_num([tt - tci[:, 0], tci[:, 1] - tt])[:, some]
-    axes[1].bar(x[some], tt[some], yerr=err, capsize=4, color="C1", label="dwenv")
-    for k in np.flatnonzero(~some):
-        axes[1].text(x[k], 0.2, "no success", rotation=90, ha="center", va="bottom",
-                     fontsize=7, color="0.4")
+    if some.any():
+        axes[1].bar(x[some], tt[some], yerr=err, capsize=4, color="C1", label="dwenv")
+    for k in np.flatnonzero(~some):  # x in data, y in axes units: inside whatever the range
+        axes[1].text(x[k], 0.02, "no success", rotation=90, ha="center", va="bottom",
+                     fontsize=7, color="0.4", transform=axes[1].get_xaxis_transform())
     axes[1].scatter(x, paper_tt, color="C3", marker="_",
                     s=400, zorder=3, label="paper")
     axes[1].set_ylabel("transition time (s), successful episodes")
+    axes[1].set_ylim(bottom=0.0)  # after every artist: the top still fits them all
     for ax in axes:
         ax.set_xticks(x, labels, fontsize=7, rotation=35, ha="right")
         ax.grid(axis="y", alpha=0.3)
