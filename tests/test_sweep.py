@@ -179,6 +179,28 @@ def test_a_local_sweep_starts_its_own_instance_beside_a_stale_cluster_record(tmp
     assert len(read_lines(tmp_path / "local" / "cells.jsonl")) == 6
 
 
+def test_bad_policies_stop_the_sweep_before_any_cell_with_their_own_message(tmp_path):
+    """A policy that cannot be built (no such model, a bad planner parameter) is found
+    before any cell flies; an error only a worker can meet (a model flown at a control
+    rate it cannot keep) comes back as its own ValueError, not as Ray's traceback."""
+    base = {"scenario": "random", "scenario_params": {"n": 3}, "max_time": 1.0}
+    for policies, grid, message in (
+            (["orca", "ppo:/nonexistent/model.zip"], {}, "no such file and no committed"),
+            (["orca"], {"planner.tau": [0.5, -1.0]}, r"OrcaParams.tau = -1.0: must be")):
+        out = tmp_path / message[:6]
+        with pytest.raises(ValueError, match=message):
+            run_sweep({"episodes": 2, "policies": policies, "base": base, "grid": grid},
+                      out, workers=1, progress=False)
+        assert read_lines(out / "cells.jsonl") == []  # nothing flew, not even the good cells
+    pytest.importorskip("ray")
+    pytest.importorskip("stable_baselines3")
+    # ppo_paper4 acts every 5 control steps (20 Hz), not a multiple of this config's 2
+    spec = {"episodes": 2, "policies": ["ppo:ppo_paper4"], "base": {**base, "action_repeat": 2}}
+    with pytest.raises(ValueError, match="not a multiple of this config's action_repeat") as err:
+        run_sweep(spec, tmp_path / "worker", workers=2, progress=False)
+    assert type(err.value) is ValueError and "ray::" not in str(err.value)
+
+
 def test_sweep_plot_and_summary(tmp_path, capsys):
     from dwenv.cli import main
 

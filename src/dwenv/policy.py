@@ -77,7 +77,8 @@ PLANNERS = ("flocking", "orca", "orca_jet", "nav")
 PLANNER_RULES = ("vehicle", "paper")
 
 
-def make_policy(name: str, rule: str = "vehicle", params: dict | None = None) -> Policy:
+def make_policy(name: str, rule: str = "vehicle", params: dict | None = None, *,
+                load: bool = True) -> Policy | None:
     """A planner by name: ``flocking``, ``orca``, ``orca_jet``, ``nav``, ``choreography`` or
     ``ppo:PATH.zip``.
 
@@ -100,7 +101,16 @@ def make_policy(name: str, rule: str = "vehicle", params: dict | None = None) ->
     takes ``"compensation"``: push compensation over its actions
     (:mod:`dwenv.compensation`), a threshold in m/s^2 or a dict of
     :class:`~dwenv.compensation.PushCompensation` fields.
+
+    ``load=False`` only checks the arguments, raising what building the policy would, and
+    returns ``None``: a learned model's file is found but its network is not loaded (a
+    sweep checks every cell's policy so before it runs any).
     """
+    policy = _make_policy(name, rule, params, load)
+    return policy if load else None
+
+
+def _make_policy(name: str, rule: str, params: dict | None, load: bool) -> Policy | None:
     if rule not in PLANNER_RULES:
         raise ValueError(f"rule = {rule!r}: must be one of {PLANNER_RULES}")
     params = dict(params or {})
@@ -108,11 +118,17 @@ def make_policy(name: str, rule: str = "vehicle", params: dict | None = None) ->
         from dwenv.compensation import Compensated, PushCompensation
 
         spec = PushCompensation.from_value(params.pop("compensation"))
-        return Compensated(make_policy(name, rule, params), spec)
+        inner = _make_policy(name, rule, params, load)
+        return Compensated(inner, spec) if load else None
     if params and name not in ("orca", "orca_jet", "flocking"):
         raise ValueError(f"policy {name!r} takes no planner parameters (got {sorted(params)}); "
                          "only orca, orca_jet and flocking do (any policy takes compensation)")
     if name.startswith("ppo:"):
+        if not load:
+            from dwenv.models import resolve
+
+            resolve(name[4:])  # a ValueError naming the committed models where it is none
+            return None
         from dwenv.learned import SB3Policy
 
         return SB3Policy(name[4:])

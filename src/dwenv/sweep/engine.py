@@ -14,6 +14,7 @@ results, only how the work is spread.
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import time
@@ -39,11 +40,24 @@ def run_chunk(cell: Cell, first: int, n: int) -> dict:
             "wall_s": time.perf_counter() - start, "pid": os.getpid()}
 
 
+def check_policies(cells: Sequence[Cell]) -> None:
+    """Check each distinct policy of ``cells`` once, here (:func:`make_policy` with
+    ``load=False``: a learned model is found, not loaded), so that a bad name or planner
+    parameter stops the run before any cell flies, with its own message, rather than
+    part-way through in a worker."""
+    from dwenv.policy import make_policy
+
+    seen = set()
+    for c in cells:
+        key = (c.policy, c.planner_rule, json.dumps(c.planner, sort_keys=True, default=str))
+        if key not in seen:
+            seen.add(key)
+            make_policy(c.policy, rule=c.planner_rule, params=c.planner, load=False)
+
+
 def cell_record(cell: Cell, chunks: Sequence[dict]) -> dict:
     """The record of a finished cell, from its chunks, as strict-JSON data (what
     ``cells.jsonl`` holds and a resumed sweep reads back)."""
-    import json
-
     from dwenv.evaluation import aggregate
     from dwenv.provenance import dumps, provenance
 
@@ -191,6 +205,7 @@ def run_cells(cells: Sequence[Cell], out: str | Path, *, chunk: int = 50,
             done[c.key] = record
             bar_cells.update(1)
     jobs = [j for j in jobs if j[0].key not in done]
+    check_policies([j[0] for j in jobs])
     if jobs:
         if workers == 1 and address is None:
             for cell, first, n in jobs:
@@ -201,7 +216,13 @@ def run_cells(cells: Sequence[Cell], out: str | Path, *, chunk: int = 50,
             pending = [remote.remote(*job) for job in jobs]
             while pending:
                 ready, pending = ray.wait(pending, num_returns=1)
-                finish(ray.get(ready[0]))
+                try:
+                    result = ray.get(ready[0])
+                except ray.exceptions.RayTaskError as exc:  # a bad input found on a worker:
+                    if isinstance(exc.cause, ValueError):  # its own message, not Ray's trace
+                        raise exc.cause from None
+                    raise
+                finish(result)
     bar_ep.close()
     bar_cells.close()
     return [done[c.key] for c in cells]
