@@ -241,7 +241,11 @@ def plot_study(study, path: Path, cfg: TuneConfig) -> Path:
     best = []
     for t in done:
         best.append(max(best[-1] if best else -1, 100 * t.value))
-    ax.plot([t.number for t in done], best, "-", color="C3", label="best so far")
+    ax.plot([t.number for t in done], best, "-", color="C3", label="best so far",
+            drawstyle="steps-post")  # it changes at a trial, not between two
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # trials are numbered
     ax.set_xlabel("trial")
     ax.set_ylabel(f"success % ({cfg.episodes} paired episodes)")
     ax.legend(fontsize=8)
