@@ -83,6 +83,12 @@ def test_version_record_any_policy_and_table1_overrides(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["--version"])
     assert capsys.readouterr().out.strip() == f"dwenv {__version__}"
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-m", "dwenv", "--version"], capture_output=True,
+                         text=True, timeout=120)  # python -m dwenv is the dwenv command
+    assert res.returncode == 0 and res.stdout.strip() == f"dwenv {__version__}"
     assert main(["record", "--policy", "orca", "--scenario", "swap", "--max-time", "1",
                  "--out", str(tmp_path / "e.npz")]) == 0
     assert (tmp_path / "e.npz").exists()
