@@ -136,14 +136,22 @@ def test_a_sweep_joins_a_running_cluster(tmp_path):
                               str(tmp_path / "cluster"), "--address", address,
                               "--no-progress"], capture_output=True, text=True, timeout=600)
         assert res.returncode == 0, res.stderr[-2000:]
+        # RAY_ADDRESS, as `ray job submit` sets it, is joined the same way
+        env = {**os.environ, "RAY_ADDRESS": address}
+        res = subprocess.run([sys.executable, "-m", "dwenv.cli", "sweep", str(spec), "--out",
+                              str(tmp_path / "env"), "--no-progress"], capture_output=True,
+                             text=True, timeout=600, env=env)
+        assert res.returncode == 0, res.stderr[-2000:]
     finally:
         os.killpg(head.pid, signal.SIGKILL)
         head.wait(timeout=60)
         shutil.rmtree(temp, ignore_errors=True)
-    joined = read_lines(tmp_path / "cluster" / "cells.jsonl")
     serial = run_sweep(SPEC, tmp_path / "serial", workers=1, progress=False)
-    by_key = {r["cell"]: r for r in joined}
-    assert len(joined) == 12 and _strip([by_key[r["cell"]] for r in serial]) == _strip(serial)
+    for folder in ("cluster", "env"):
+        joined = read_lines(tmp_path / folder / "cells.jsonl")
+        by_key = {r["cell"]: r for r in joined}
+        assert len(joined) == 12
+        assert _strip([by_key[r["cell"]] for r in serial]) == _strip(serial)
     # a cluster that is not there is a prompt error (ray.init alone would retry without
     # end), not a hang or a silent local run
     res = subprocess.run([sys.executable, "-m", "dwenv.cli", "sweep", str(spec), "--out",
@@ -151,6 +159,10 @@ def test_a_sweep_joins_a_running_cluster(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and f"no Ray cluster answers at {address}" in res.stderr
     assert not (tmp_path / "none" / "cells.jsonl").exists()
+    res = subprocess.run([sys.executable, "-m", "dwenv.cli", "sweep", str(spec), "--out",
+                          str(tmp_path / "none"), "--no-progress"], capture_output=True,
+                         text=True, timeout=120, env={**os.environ, "RAY_ADDRESS": address})
+    assert res.returncode == 2 and f"no Ray cluster answers at {address}" in res.stderr
     with pytest.raises(ValueError, match=r"address = 'head:port': expected 'auto', HOST:PORT"):
         check_cluster("head:port")
 
@@ -172,7 +184,8 @@ def test_a_local_sweep_starts_its_own_instance_beside_a_stale_cluster_record(tmp
         res = subprocess.run([sys.executable, "-m", "dwenv.cli", "sweep", str(spec), "--out",
                               str(tmp_path / "local"), "--workers", "2", "--no-progress"],
                              capture_output=True, text=True, timeout=600,
-                             env={**os.environ, "RAY_TMPDIR": temp})
+                             env={**{k: v for k, v in os.environ.items()
+                                     if k != "RAY_ADDRESS"}, "RAY_TMPDIR": temp})
         assert res.returncode == 0, res.stderr[-2000:]
     finally:
         shutil.rmtree(temp, ignore_errors=True)

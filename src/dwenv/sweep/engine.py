@@ -116,6 +116,9 @@ def _ray(address: str | None, workers: int | None):
         raise ModuleNotFoundError("sweeps on more than one worker need the 'sweep' extra "
                                   "(ray is missing): pip install 'dwenv[sweep]'") from None
     if not ray.is_initialized():
+        # Ray's own convention: RAY_ADDRESS names the cluster a driver joins (a `ray job
+        # submit` entrypoint has it set), unless an address is given
+        address = address or os.environ.get("RAY_ADDRESS") or None
         if address:
             check_cluster(address)
             ray.init(address=address, configure_logging=False, log_to_driver=False)
