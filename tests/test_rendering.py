@@ -34,6 +34,19 @@ def test_record_and_replay_gif(tmp_path, capsys, monkeypatch):
     with Image.open(gif) as im:
         assert im.n_frames == 5
     assert len(renders) == 5  # each frame rendered once, by the writer
+    # jet hits are kept as (step, i, j) rows (an (N, N) matrix a step is 1 MB at N = 1000);
+    # a recording from before, with the matrix, replays to the same frames
+    assert "in_jet" not in data.files and data["jet_pairs"].shape[1] == 3
+    pairs = data["jet_pairs"]
+    assert len(pairs) > 0 and np.all(np.diff(pairs[:, 0]) >= 0)  # Fig. 4: 0 over 1
+    assert set(map(tuple, pairs[:, 1:])) == {(0, 1)}
+    dense = np.zeros((len(data["t"]), 2, 2), dtype=bool)
+    dense[pairs[:, 0], pairs[:, 1], pairs[:, 2]] = True
+    old = tmp_path / "old.npz"
+    np.savez_compressed(old, in_jet=dense,
+                        **{k: data[k] for k in data.files if k != "jet_pairs"})
+    replay(old, tmp_path / "old.gif", every=25, progress=False)
+    assert (tmp_path / "old.gif").read_bytes() == gif.read_bytes()
     with pytest.raises(ValueError, match=r"must end in .gif or .mp4"):
         replay(npz, tmp_path / "ep.avi")
 

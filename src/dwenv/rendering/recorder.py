@@ -22,8 +22,10 @@ class EpisodeRecorder:
         self.config = config
         self.b = b
         self._frames: dict[str, list[np.ndarray]] = {
-            k: [] for k in ("t", "pos", "att", "goal", "dw_lin", "in_jet", "hovering",
-                            "arrived", "collided", "done", "success")}
+            k: [] for k in ("t", "pos", "att", "goal", "dw_lin", "hovering", "arrived",
+                            "collided", "done", "success")}
+        # the jet hits as (i, j) pairs a step: an (N, N) matrix a step is 1 MB at N = 1000
+        self._jet_pairs: list[np.ndarray] = []
 
     def add(self, state) -> None:
         b = self.b
@@ -32,7 +34,7 @@ class EpisodeRecorder:
         self._frames["att"].append(state.uav.att[b].copy())
         self._frames["goal"].append(state.goal[b].copy())
         self._frames["dw_lin"].append(state.dw_lin[b].copy())
-        self._frames["in_jet"].append(state.in_jet[b].copy())
+        self._jet_pairs.append(np.argwhere(state.in_jet[b]).astype(np.int32))
         for k in ("hovering", "arrived", "collided", "done", "success"):
             self._frames[k].append(np.asarray(getattr(state, k)[b]).copy())
 
@@ -49,7 +51,12 @@ class EpisodeRecorder:
             "shape": self.config.shape, "r_alpha": self.config.r_alpha,
             "h_alpha": self.config.h_alpha, "scenario": self.config.scenario,
         }
+        # jet_pairs (M, 3): (step, i, j) for each UAV j in UAV i's jet, by step
+        steps = np.repeat(np.arange(len(self), dtype=np.int32),
+                          [p.shape[0] for p in self._jet_pairs])
+        pairs = np.concatenate(self._jet_pairs)
         np.savez_compressed(path, meta=json.dumps(meta),
+                            jet_pairs=np.column_stack([steps, pairs]).astype(np.int32),
                             **{k: np.stack(v) for k, v in self._frames.items()})
         return path
 
@@ -91,6 +98,16 @@ def replay(path, out, fps: int = 25, every: int = 4, trail: int = 150,
         writer = animation.PillowWriter(fps=fps)
     out.parent.mkdir(parents=True, exist_ok=True)
     steps = range(0, len(data["t"]), every)
+    if "jet_pairs" in data.files:  # (step, i, j) rows, by step
+        pairs = data["jet_pairs"]
+        bounds = np.searchsorted(pairs[:, 0], np.arange(len(data["t"]) + 1))
+
+        def jets(k):
+            return pairs[bounds[k]:bounds[k + 1], 1:]
+    else:  # a recording from before the pairs: an (N, N) matrix a step
+
+        def jets(k):
+            return data["in_jet"][k]
     with writer.saving(viewer.fig, str(out), dpi=100):
         for k in tqdm(steps, desc="replay", disable=not progress):
             extra = {f: data[f][k] for f in ("hovering", "arrived", "collided")
@@ -98,7 +115,7 @@ def replay(path, out, fps: int = 25, every: int = 4, trail: int = 150,
             extra.update({f: bool(data[f][k]) for f in ("done", "success") if f in data.files})
             viewer.draw_frame(Frame(
                 t=float(data["t"][k]), pos=data["pos"][k], att=data["att"][k],
-                goal=data["goal"][k], dw_lin=data["dw_lin"][k], in_jet=data["in_jet"][k],
+                goal=data["goal"][k], dw_lin=data["dw_lin"][k], in_jet=jets(k),
                 trail=data["pos"][max(0, k - trail):k + 1], **extra), render=False)
             writer.grab_frame()  # renders the figure: once a frame
     viewer.close()

@@ -27,7 +27,7 @@ class Frame:
     att: np.ndarray  # (N, 2) rad
     goal: np.ndarray  # (N, 3) m
     dw_lin: np.ndarray  # (N, 3) downwash felt, m/s^2
-    in_jet: np.ndarray  # (N, N) bool, [i, j]: j in i's jet
+    in_jet: np.ndarray  # (N, N) bool, [i, j]: j in i's jet; or (M, 2) int pairs (i, j)
     trail: np.ndarray  # (T, N, 3) recent positions, m
     hovering: np.ndarray | None = None  # (N,) bool, goal == start (None: unknown)
     arrived: np.ndarray | None = None  # (N,) bool, has been at its goal
@@ -134,7 +134,8 @@ class Viewer:
         axis = rot[:, :, 2]
         lines([np.stack([frame.pos[i], frame.pos[i] - 0.5 * axis[i]]) for i in range(n)],
               "tab:cyan", 0.6, 0.5)
-        hit_i, hit_j = np.nonzero(frame.in_jet)
+        hits = np.asarray(frame.in_jet)
+        hit_i, hit_j = np.nonzero(hits) if hits.dtype == bool else (hits[:, 0], hits[:, 1])
         lines([np.stack([frame.pos[i], frame.pos[j]]) for i, j in zip(hit_i, hit_j, strict=True)],
               [self._cmap(strength[j]) for j in hit_j], 2.0, 0.95)
         if self.show_shapes and self.shape is not None:
