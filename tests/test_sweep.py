@@ -214,6 +214,35 @@ def test_bad_policies_stop_the_sweep_before_any_cell_with_their_own_message(tmp_
     assert type(err.value) is ValueError and "ray::" not in str(err.value)
 
 
+def test_a_torn_last_line_does_not_swallow_the_next(tmp_path):
+    """A kill mid-write leaves a line without its newline; the next record written after
+    a resume starts a line of its own (before, it was glued to the torn one and lost)."""
+    from dwenv.sweep.store import append_line
+
+    path = tmp_path / "chunks.jsonl"
+    append_line(path, {"cell": "a", "first": 0})
+    with path.open("a") as fh:
+        fh.write('{"cell": "b", "fir')  # the kill
+    append_line(path, {"cell": "c", "first": 0})
+    append_line(path, {"cell": "d", "first": 0})
+    assert [r["cell"] for r in read_lines(path)] == ["a", "c", "d"]
+    assert path.read_text().count("\n") == 4
+
+
+def test_one_run_at_a_time_writes_a_folder(tmp_path):
+    """A second run into a folder another is writing stops at once, naming it; the lock
+    goes with the run (here a with-block; a killed process's lock the system drops)."""
+    pytest.importorskip("fcntl")
+    from dwenv.sweep.store import SweepStore
+
+    spec = {**SPEC, "policies": ["orca"], "grid": {"r_alpha": [0.45]}}
+    with SweepStore(tmp_path).writing():
+        with pytest.raises(ValueError, match=rf"another run \(pid {os.getpid()}\) is writing"):
+            run_sweep(spec, tmp_path, workers=1, progress=False)
+    (rec,) = run_sweep(spec, tmp_path, workers=1, progress=False)  # free again
+    assert rec["aggregates"]["episodes"] == 4
+
+
 def test_sweep_plot_and_summary(tmp_path, capsys):
     from dwenv.cli import main
 

@@ -173,3 +173,23 @@ def test_committed_tuned_shapes_build_table1_rows():
             if key.startswith("planner."):
                 assert cell.planner[key.removeprefix("planner.")] == pytest.approx(value)
         assert saved["best"]["heldout"]["episodes"] == 200
+
+
+def test_fresh_forgets_the_study(tmp_path, capsys):
+    """``--fresh`` starts a new study in the folder (it was accepted and ignored until the
+    twenty-seventh session): 3 trials, then 2 resumed (still 3), then 2 fresh (2)."""
+    from dwenv.cli import main
+
+    args = ["tune-shape", "--policy", "orca", "--episodes", "2", "--heldout-episodes", "2",
+            "--set", "scenario=random", "--set", "scenario_params.n=3", "--set",
+            "max_time=1.0", "--workers", "1", "--no-progress", "--out", str(tmp_path)]
+
+    def trials():
+        return len((tmp_path / "trials.csv").read_text().splitlines()) - 1  # a header
+
+    assert main(args + ["--trials", "3"]) == 0 and trials() == 3
+    assert main(args + ["--trials", "2"]) == 0 and trials() == 3  # resumed: nothing to add
+    assert main(args + ["--trials", "2", "--fresh"]) == 0 and trials() == 2
+    cells = (tmp_path / "trials" / "cells.jsonl").read_text().splitlines()
+    assert len(cells) == 2  # the first study's trial cells forgotten too
+    capsys.readouterr()

@@ -340,7 +340,23 @@ def _workers(args: argparse.Namespace) -> int | None:
 
 
 def _drop_journal(out: Path) -> None:
-    for name in ("cells.jsonl", "chunks.jsonl"):
+    """``--fresh``: forget the cells in ``out`` (not while another run writes there)."""
+    from dwenv.sweep.store import SweepStore
+
+    if not out.is_dir():
+        return
+    with SweepStore(out).writing():
+        for name in ("cells.jsonl", "chunks.jsonl"):
+            (out / name).unlink(missing_ok=True)
+
+
+def _drop_study(out: Path) -> None:
+    """``tune-shape --fresh``: forget the study and every record it left in ``out`` (its
+    trials' and held-out cells too, which a new study asking for the same shapes would
+    otherwise read back), and nothing else there."""
+    for sub in ("trials", "heldout"):
+        _drop_journal(out / sub)
+    for name in ("study.db", "tuned.json", "trials.csv", "trials.png", "tune_config.json"):
         (out / name).unlink(missing_ok=True)
 
 
@@ -391,6 +407,8 @@ def cmd_tune_shape(args: argparse.Namespace) -> int:
               for k, lo in cfg.search_space().items()}).config()  # refuse bad keys now
     out = Path(args.out) if args.out else Path("results") / (
         f"tune_{args.policy}_{args.shape}_{config_hash(cfg)}")
+    if args.fresh:
+        _drop_study(out)
     print(f"tune-shape {args.policy} {args.shape}: {args.trials} trials x {args.episodes} "
           f"paired episodes into {out} (the study resumes from {out / 'study.db'})")
     start = time.perf_counter()

@@ -164,11 +164,16 @@ def run_cells(cells: Sequence[Cell], out: str | Path, *, chunk: int = 50,
     Returns:
         The records of all the cells, in their order.
     """
-    from tqdm import tqdm
-
     if workers is not None and not (isinstance(workers, int) and workers >= 1):
         raise ValueError(f"workers = {workers!r}: must be an integer >= 1")
     store = SweepStore(out)
+    with store.writing():  # one run a folder
+        return _run_cells(cells, store, chunk, workers, address, progress, on_cell)
+
+
+def _run_cells(cells, store, chunk, workers, address, progress, on_cell) -> list[dict]:
+    from tqdm import tqdm
+
     done = store.finished_cells()
     chunks_done = store.finished_chunks()
     todo = [c for c in cells if c.key not in done]
