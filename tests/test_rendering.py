@@ -158,3 +158,25 @@ def test_pacer_refuses_a_bad_fps():
 
     with pytest.raises(ValueError, match="fps = 0"):
         RealTimePacer(0)
+
+
+@pytest.mark.parametrize("n, area", [(2, 1.0), (20, 1.0), (500, 0.2)])
+def test_marker_areas_shrink_in_large_fleets(n, area):
+    """Markers keep their 20-UAV sizes up to 20 UAVs and shrink as sqrt(20 / N) beyond, so
+    that a swarm's marks do not cover it."""
+    from matplotlib.collections import PathCollection
+
+    from dwenv.rendering.viewer import Frame, Viewer
+
+    rng = np.random.default_rng(0)
+    pos = rng.uniform(0, 10, size=(n, 3))
+    frame = Frame(t=1.0, pos=pos, att=np.zeros((n, 2)), goal=pos + 1.0,
+                  dw_lin=np.zeros((n, 3)), in_jet=np.zeros((0, 2), dtype=int), trail=pos[None],
+                  hovering=np.zeros(n, bool), arrived=np.zeros(n, bool),
+                  collided=np.ones(n, bool), done=True)
+    v = Viewer(shape=None)
+    assert v.draw_frame(frame, render=False) is None
+    sizes = sorted(float(c.get_sizes()[0]) for c in v.ax.collections
+                   if isinstance(c, PathCollection))
+    np.testing.assert_allclose(sizes, np.array([22.0, 220.0, 260.0]) * area)
+    v.close()

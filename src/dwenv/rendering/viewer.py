@@ -102,6 +102,10 @@ class Viewer:
         ax.cla()
         ax.computed_zorder = False  # draw in call order: the failure marks stay on top
         n = frame.pos.shape[0]
+        # markers are sized for a 20-UAV scene; in a larger one their area shrinks as
+        # sqrt(20 / N) (a 1000-UAV swarm's squares would otherwise cover it; there they
+        # keep 14% of their area), in a smaller one it stays
+        mark = min(1.0, (20.0 / max(n, 1)) ** 0.5)
         rot = rotation_matrix(frame.att)
         dw = np.linalg.norm(frame.dw_lin, axis=-1)
         strength = np.clip(dw / 9.81 / self.push_scale, 0.0, 1.0)
@@ -129,7 +133,7 @@ class Viewer:
         lines([np.stack([frame.pos[i], frame.goal[i]]) for i in np.flatnonzero(~hovering)],
               CROSS_COLOR, 0.6, 0.6, "dashed")
         ax.scatter(frame.goal[:, 0], frame.goal[:, 1], frame.goal[:, 2], marker="x",
-                   c=list(role), s=22, linewidths=1.0)
+                   c=list(role), s=22 * mark, linewidths=1.0)
         # jets: a stub down each body axis, and a line to each UAV it hits
         axis = rot[:, :, 2]
         lines([np.stack([frame.pos[i], frame.pos[i] - 0.5 * axis[i]]) for i in range(n)],
@@ -161,13 +165,13 @@ class Viewer:
             c = np.flatnonzero(frame.collided)
             n_coll = c.size
             ax.scatter(frame.pos[c, 0], frame.pos[c, 1], frame.pos[c, 2] + 0.12, marker="X",
-                       s=260, color="red", edgecolors="k", depthshade=False, zorder=10)
+                       s=260 * mark, color="red", edgecolors="k", depthshade=False, zorder=10)
         if frame.done and frame.arrived is not None and not frame.success:
             stuck = np.flatnonzero(~np.asarray(frame.arrived, bool))
             n_stuck = stuck.size
             if stuck.size:
                 ax.scatter(frame.pos[stuck, 0], frame.pos[stuck, 1], frame.pos[stuck, 2],
-                           marker="s", s=220, facecolors="none", edgecolors="k",
+                           marker="s", s=220 * mark, facecolors="none", edgecolors="k",
                            linewidths=1.5, depthshade=False, zorder=9)
         self._set_bounds(frame)
         ax.set_xlabel("x (m)")
