@@ -15,6 +15,19 @@ import sys
 import time
 from pathlib import Path
 
+from dwenv.outputs import prepare_output, remove_created
+
+
+def _seed(text: str) -> int:
+    """An argparse type: a seed is an integer >= 0 (numpy's generators take no other)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 0")
+    return value
+
 
 def _downwash_fields(args: argparse.Namespace) -> dict:
     """The ``downwash_params`` fields the flags set; ``EnvConfig`` sizes them for the
@@ -541,7 +554,7 @@ def _add_eval_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--r-alpha", type=float, default=0.45)
     p.add_argument("--h-alpha", type=float, default=1.2)
     p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--max-time", type=float, default=20.0)
     p.add_argument("--planner-rule", choices=("vehicle", "paper"), default="vehicle",
                    help="scripted planners' horizons: the vehicle's response time, or the "
@@ -621,7 +634,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-time", type=float, default=10.0)
     p.add_argument("--no-downwash", action="store_true")
     _add_physics_args(p)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     _add_override_args(p)
     p.add_argument("--out", default="results/episode.npz")
     p.set_defaults(func=cmd_record)
@@ -663,7 +676,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("flocking-factors", help="why flocking fails Table 1: one row per "
                                                 "choice that differs from a prototype")
     p.add_argument("--episodes", type=int, default=40)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--shape", choices=("sphere", "cylinder"), default="sphere")
     p.add_argument("--r-alpha", type=float, default=0.45)
     p.add_argument("--downwash", action="store_true", help="fly with the measured downwash")
@@ -675,7 +688,7 @@ def build_parser() -> argparse.ArgumentParser:
                    choices=("flocking", "orca", "orca_jet", "nav"),
                    help="planners to evaluate (default: %(default)s)")
     p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--body-height", type=float, default=0.05,
                    help="body disc height for collisions, m (default: %(default)s)")
     p.add_argument("--min-separation", type=float, default=0.3,
@@ -716,7 +729,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--densities", nargs="+", type=float, default=[1.0, 0.5],
                    help="relative to the paper's 20 UAVs in 2 x 2 x 1 m (default: %(default)s)")
     p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=300_000)
+    p.add_argument("--seed", type=_seed, default=300_000)
     p.add_argument("--planner-rule", choices=("vehicle", "paper"), default="vehicle")
     _add_override_args(p)
     p.add_argument("--policy-set", action="append", metavar="KEY=VALUE",
@@ -751,11 +764,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "default r_alpha [0.3, 0.9], h_alpha [0.3, 3.0]")
     p.add_argument("--trials", type=int, default=40)
     p.add_argument("--episodes", type=int, default=50, help="paired episodes per trial")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--heldout-episodes", type=int, default=200)
-    p.add_argument("--heldout-seed", type=int, default=300_000)
+    p.add_argument("--heldout-seed", type=_seed, default=300_000)
     p.add_argument("--planner-rule", choices=("paper", "vehicle"), default="paper")
-    p.add_argument("--sampler-seed", type=int, default=0)
+    p.add_argument("--sampler-seed", type=_seed, default=0)
     _add_override_args(p)
     _add_engine_args(p)
     p.add_argument("--out", default=None,
@@ -764,6 +777,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_tune_shape)
     return parser
+
+
+_FILE_OUTPUTS = ("record", "replay")  # their --out is a file; every other command's a folder
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -776,11 +792,26 @@ def main(argv: list[str] | None = None) -> int:
                                   distill_args=argv[1:])
     else:
         args = parser.parse_args(argv)
+    created = []
+    failed = True
     try:
-        return args.func(args)
+        out = getattr(args, "out", None)
+        if out is not None:  # a bad --out fails here, before any episode is flown
+            created = prepare_output(out, file=args.command in _FILE_OUTPUTS)
+        rc = args.func(args)
+        failed = rc != 0
+        return rc
     except (ValueError, ConnectionError) as exc:  # bad configuration or no cluster there:
         print(f"dwenv {args.command}: error: {exc}", file=sys.stderr)  # say what, no traceback
         return 2
+    except OSError as exc:  # a file that could not be read or written: name it
+        if exc.filename is None:
+            raise
+        print(f"dwenv {args.command}: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 1
+    finally:
+        if failed:
+            remove_created(created)  # the output folder this run made, if still empty
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dwenv.outputs import prepare_output
 from dwenv.validation import check_choice, check_int
 
 ACTIVATIONS = ("relu", "tanh")
@@ -345,7 +346,11 @@ def main(argv=None, prog: str | None = None) -> int:
     config = train.env_config()  # held-out evaluations: the student's own config
     flown = args.configs()
     out = Path(args.out)
-    (out / "data").mkdir(parents=True, exist_ok=True)
+    try:
+        prepare_output(out)
+    except ValueError as exc:  # an --out it cannot write: before any episode is flown
+        raise SystemExit(f"distill: {exc}") from None
+    (out / "data").mkdir(exist_ok=True)
     (out / "checkpoints").mkdir(exist_ok=True)
     progress_file = out / "progress.json"
     done = -1

@@ -56,7 +56,8 @@ def load_config_file(path: str | Path) -> dict[str, Any]:
     """The overrides in a TOML or JSON file."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"--config {str(path)!r}: no such file")
+        what = "a folder, not a file" if path.is_dir() else "no such file"
+        raise ValueError(f"--config {str(path)!r}: {what}")
     text = path.read_text()
     if path.suffix == ".toml":
         try:

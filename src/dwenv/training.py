@@ -39,6 +39,7 @@ from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from dwenv.config import EnvConfig  # noqa: E402
 from dwenv.evaluation import evaluate  # noqa: E402
 from dwenv.learned import SB3Policy  # noqa: E402
+from dwenv.outputs import prepare_output  # noqa: E402
 from dwenv.overrides import (  # noqa: E402
     build_config,  # noqa: E402
     load_config_file,
@@ -530,7 +531,10 @@ def init_architecture(path: str, kwargs: dict, obs_shape: tuple, critic: str) ->
 def main(argv=None, prog: str | None = None) -> int:
     args = parse_args(argv, prog=prog)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        prepare_output(out)
+    except ValueError as exc:  # an --out it cannot write: before the env is built
+        raise SystemExit(f"train: {exc}") from None
     config = args.env_config()
     venv = DownwashVecEnv(args.env_config(training=True), n_envs=args.n_envs,
                           residual=args.residual(), critic=args.critic == "central",

@@ -167,7 +167,8 @@ def load_spec(source: str | Path | dict) -> SweepSpec:
         return SweepSpec.from_dict(source)
     path = Path(source)
     if not path.is_file():
-        raise ValueError(f"sweep spec {str(path)!r}: no such file")
+        what = "a folder, not a file" if path.is_dir() else "no such file"
+        raise ValueError(f"sweep spec {str(path)!r}: {what}")
     if path.suffix == ".toml":
         import tomllib
 
@@ -176,7 +177,10 @@ def load_spec(source: str | Path | dict) -> SweepSpec:
         except tomllib.TOMLDecodeError as exc:
             raise ValueError(f"sweep spec {str(path)!r}: {exc}") from None
     elif path.suffix == ".json":
-        data = json.loads(path.read_text())
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"sweep spec {str(path)!r}: {exc}") from None
     else:
         raise ValueError(f"sweep spec {str(path)!r}: must end in .toml or .json")
     return SweepSpec.from_dict(data)
