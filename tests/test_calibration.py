@@ -106,3 +106,101 @@ def test_data_copies_are_identical():
     for name in ("downwash_bins.csv", "stacks.csv"):
         assert (pkg / name).read_bytes() == (DATA / name).read_bytes()
         assert (DATA / name).read_text().startswith("# provenance:")
+
+
+# --- another data set in the same columns (load_flight_data, force-curve --data) ----------
+
+def _synthetic_bins(path, params, types):
+    """A data set measured by the model itself: the jet model's push at each bin's mean
+    gap and offset, for a 'big' paper-size vehicle over itself and over a Crazyflie."""
+    from dwenv.experiments.calibration import BIN_COLUMNS
+
+    rows = []
+    for upper, lower in (("big", "big"), ("big", "cf")):
+        for k, dz in enumerate((0.3, 0.6, 1.0, 1.5)):
+            for dxy, profile in ((0.0, "centreline"), (0.1, "lateral"), (0.3, "lateral")):
+                fc = float(pair_push(params, types[upper], types[lower], dz, dxy))
+                rows.append(dict(profile=profile, upper_type=upper, lower_type=lower,
+                                 dz_lo=dz - 0.05, dz_hi=dz + 0.05, dz_mean=dz, dxy_mean=dxy,
+                                 n_passes=5 - k % 3, fc_mean=fc, fc_p10=fc - 0.01,
+                                 fc_p90=fc + 0.01))
+    with path.open("w") as fh:
+        fh.write("# provenance: made by the test from the jet model\n")
+        fh.write(",".join(BIN_COLUMNS) + "\n")
+        for r in rows:
+            fh.write(",".join(str(r[c]) for c in BIN_COLUMNS) + "\n")
+    return rows
+
+
+def test_another_data_set_scores_the_zoo_by_its_own_types(tmp_path):
+    from dwenv.experiments.calibration import load_flight_data, zoo_scores, zoo_table
+
+    types = {"big": "paper", "cf": "crazyflie"}
+    rows = _synthetic_bins(tmp_path / "bins.csv", DEFAULT, types)
+    data = load_flight_data(tmp_path / "bins.csv", types=types)
+    assert data.name == "bins" and data.pairs == [("big", "big"), ("big", "cf")]
+    assert data.stacks == [] and len(data.bins) == len(rows)
+    scores = {(s.model, s.pair, s.profile): s for s in zoo_scores(data.bins, data.types)}
+    for pair in ("big>big", "big>cf"):
+        for profile in ("centreline", "lateral"):
+            jet = scores[("jet", pair, profile)]
+            assert jet.rmse < 1e-12 and jet.in_band == jet.scored > 0  # it measured itself
+            assert scores[("paper", pair, profile)].rmse > 0.05  # the others do not fit
+    # bins with fewer than MIN_PASSES passes are not scored in band
+    assert scores[("jet", "big>big", "centreline")].scored == sum(
+        r["n_passes"] >= MIN_PASSES for r in rows
+        if r["profile"] == "centreline" and r["upper_type"] == r["lower_type"])
+    table = zoo_table(list(scores.values()))
+    assert "| jet | big>cf | 0.000 | +0.000 |" in table
+    # the built-in data set is what no argument gives
+    builtin = load_flight_data()
+    assert builtin.name == "Neural-Swarm" and builtin.pairs == list(PAIRS)
+    assert len(builtin.bins) == len(BINS) and len(builtin.stacks) == len(STACKS)
+
+
+def test_a_data_set_is_refused_by_name_when_it_cannot_be_read(tmp_path):
+    from dwenv.experiments.calibration import load_flight_data
+
+    good = tmp_path / "bins.csv"
+    _synthetic_bins(good, DEFAULT, {"big": "paper", "cf": "crazyflie"})
+    with pytest.raises(ValueError, match=r"type\(s\) \['big', 'cf'\] have no profile"):
+        load_flight_data(good)  # its types are not the Neural-Swarm ones
+    with pytest.raises(ValueError, match=r"type 'cf': vehicle = 'blimp': must be"):
+        load_flight_data(good, types={"big": "paper", "cf": "blimp"})
+    lines = good.read_text().splitlines()
+    (tmp_path / "cut.csv").write_text("\n".join([lines[1].replace(",fc_p90", "")]
+                                                + lines[2:]) + "\n")
+    with pytest.raises(ValueError, match=r"no column\(s\) \['fc_p90'\]"):
+        load_flight_data(tmp_path / "cut.csv", types={"big": "paper", "cf": "crazyflie"})
+    bad = lines[:2] + [lines[2].replace("centreline", "diagonal", 1)] + lines[3:]
+    (tmp_path / "bad.csv").write_text("\n".join(bad) + "\n")
+    with pytest.raises(ValueError, match=r"row 1: profile = 'diagonal'"):
+        load_flight_data(tmp_path / "bad.csv", types={"big": "paper", "cf": "crazyflie"})
+    fields = lines[2].split(",")
+    fields[8] = "nan"  # fc_mean
+    (tmp_path / "nan.csv").write_text("\n".join(lines[:2] + [",".join(fields)]) + "\n")
+    with pytest.raises(ValueError, match=r"row 1: fc_mean = nan: must be finite"):
+        load_flight_data(tmp_path / "nan.csv", types={"big": "paper", "cf": "crazyflie"})
+    with pytest.raises(ValueError, match=r"'.*nope.csv': no such file"):
+        load_flight_data(tmp_path / "nope.csv")
+
+
+def test_cli_force_curve_on_another_data_set(tmp_path, capsys):
+    import json
+
+    from dwenv.cli import main
+
+    _synthetic_bins(tmp_path / "bins.csv", DEFAULT, {"big": "paper", "cf": "crazyflie"})
+    out = tmp_path / "fc"
+    assert main(["force-curve", "--data", str(tmp_path / "bins.csv"), "--type", "big=paper",
+                 "--type", "cf=crazyflie", "--out", str(out)]) == 0
+    scores = json.loads((out / "zoo_scores.json").read_text())
+    jet = [s for s in scores if s["model"] == "jet"]
+    assert {s["pair"] for s in jet} == {"big>big", "big>cf"}
+    assert max(s["rmse"] for s in jet) < 1e-12
+    assert (out / "force_curve.png").stat().st_size > 20_000
+    assert main(["force-curve", "--type", "big=paper", "--out", str(out)]) == 2
+    assert "give its bins with --data" in capsys.readouterr().err
+    assert main(["force-curve", "--data", str(tmp_path / "bins.csv"), "--type", "big",
+                 "--out", str(out)]) == 2
+    assert "--type 'big': must be NAME=PROFILE" in capsys.readouterr().err

@@ -95,11 +95,29 @@ def cmd_overflight(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_data_args(parser: argparse.ArgumentParser) -> None:
+    """The flags that name a measured data set (``calibration.data_from_args`` reads
+    them): ``force-curve`` and ``python -m dwenv.experiments.calibration``."""
+    parser.add_argument("--data", metavar="BINS.csv", default=None,
+                        help="binned pushes of another data set, in the columns of "
+                             "dwenv's downwash_bins.csv (default: the Neural-Swarm bins; "
+                             "docs/MODEL.md, \"Other data sets\")")
+    parser.add_argument("--stacks", metavar="STACKS.csv", default=None,
+                        help="its three-vehicle stacks, in the columns of stacks.csv")
+    parser.add_argument("--type", action="append", metavar="NAME=PROFILE", default=None,
+                        help="the vehicle profile of a vehicle type the data name "
+                             "(--type small=crazyflie); repeatable; default: small and "
+                             "large as in the Neural-Swarm data")
+
+
 def cmd_force_curve(args: argparse.Namespace) -> int:
+    from dwenv.experiments.calibration import data_from_args
     from dwenv.experiments.force_curve import save_force_curve
 
     doc = None if args.update_doc is None else Path(args.update_doc)
-    for path in save_force_curve(Path(args.out), vehicle=args.vehicle, update_doc=doc):
+    data = data_from_args(args)
+    for path in save_force_curve(Path(args.out), vehicle=args.vehicle, update_doc=doc,
+                                 data=data):
         print(f"wrote {path}")
     return 0
 
@@ -619,6 +637,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="vehicle profile the curves are drawn for (default: %(default)s)")
     p.add_argument("--update-doc", default=None, metavar="FILE.md",
                    help="rewrite the zoo-table block of this markdown file (docs/MODEL.md)")
+    add_data_args(p)
     p.set_defaults(func=cmd_force_curve)
 
     p = sub.add_parser("record", help="fly one episode and save it for replay")

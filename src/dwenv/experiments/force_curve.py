@@ -8,6 +8,8 @@ file, so the table in docs/MODEL.md and the figure come from one command.
 
 Gaps and offsets are in units of the vehicle's ``r_uav`` (the jet model is scale-free);
 measured points are those of the equal-size pairs, each scaled by its own ``r_uav``.
+``--data BINS.csv [--stacks STACKS.csv] --type NAME=PROFILE ...`` draws and scores
+another measured data set in the same columns (:func:`calibration.load_flight_data`).
 """
 
 from __future__ import annotations
@@ -21,8 +23,8 @@ import numpy as np
 
 from dwenv.experiments.calibration import (
     MIN_PASSES,
-    VEHICLE_OF_TYPE,
-    load_bins,
+    FlightData,
+    load_flight_data,
     pair_push,
     zoo_scores,
     zoo_table,
@@ -32,7 +34,7 @@ from dwenv.physics.params import FORCE_MODELS
 from dwenv.physics.vehicles import get_vehicle
 from dwenv.provenance import write_json
 
-LATERAL_BANDS = ((0.15, 0.25), (0.25, 0.35), (0.35, 0.50), (0.50, 0.70))
+MAX_LATERAL_PANELS = 6  # lateral profiles drawn: the data's gap bands, lowest first
 MARKER_START = "<!-- zoo-table -->"
 MARKER_END = "<!-- /zoo-table -->"
 
@@ -49,27 +51,36 @@ def model_curves(vehicle: str, gaps_r: np.ndarray, offsets_r: np.ndarray, gap_r:
     return out
 
 
-def _measured(rows, vehicle: str):
+def _measured(data: FlightData, vehicle: str):
     """Equal-size bins to draw: the vehicle's own pair, or (a profile the data do not
-    cover) both equal-size pairs, scaled by their own r_uav."""
-    types = [t for t, name in VEHICLE_OF_TYPE.items() if name == vehicle] or list(VEHICLE_OF_TYPE)
-    return {t: [r for r in rows if r["upper_type"] == r["lower_type"] == t] for t in types}
+    cover) every equal-size pair, scaled by their own r_uav."""
+    own = get_vehicle(vehicle).name
+    equal = [t for t in data.types if any(r["upper_type"] == r["lower_type"] == t
+                                          for r in data.bins)]
+    types = [t for t in equal if get_vehicle(data.types[t]).name == own] or equal
+    return {t: [r for r in data.bins if r["upper_type"] == r["lower_type"] == t]
+            for t in types}
 
 
 def save_force_curve(out_dir: Path, vehicle: str = "paper",
-                     update_doc: Path | None = None) -> list[Path]:
-    """Write the figure, curves, scores (and the doc's table) for ``vehicle``."""
+                     update_doc: Path | None = None,
+                     data: FlightData | None = None) -> list[Path]:
+    """Write the figure, curves, scores (and the doc's table) for ``vehicle``, against
+    ``data`` (default: the Neural-Swarm data set)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    rows = load_bins()
+    data = load_flight_data() if data is None else data
+    rows = data.bins
     gaps_r = np.linspace(0.3, 12.0, 300)
     offsets_r = np.linspace(0.0, 4.5, 91)
-    fig = plt.figure(figsize=(12, 7.5))
-    grid = fig.add_gridspec(2, len(LATERAL_BANDS))
+    bands = sorted({(r["dz_lo"], r["dz_hi"]) for r in rows
+                    if r["profile"] == "lateral"})[:MAX_LATERAL_PANELS]
+    fig = plt.figure(figsize=(12, 7.5 if bands else 4.5))
+    grid = fig.add_gridspec(2 if bands else 1, max(len(bands), 1))
     ax_c = fig.add_subplot(grid[0, :])
     centre = model_curves(vehicle, gaps_r, offsets_r, 1.0)
     styles = {"jet": dict(lw=2.4, color="C0"), "gpd": dict(color="C1"),
@@ -78,10 +89,11 @@ def save_force_curve(out_dir: Path, vehicle: str = "paper",
     for model, (cl, _) in centre.items():
         label = f"{model} (default)" if model == DownwashParams().force_model else model
         ax_c.plot(gaps_r, cl, label=label, **styles[model])
-    measured = _measured(rows, vehicle)
-    marks = {"small": "o", "large": "s"}
+    measured = _measured(data, vehicle)
+    marks = dict(zip(measured, "osD^v<>ph*", strict=False))
     for t, part in measured.items():
-        r_uav = get_vehicle(VEHICLE_OF_TYPE[t]).r_uav
+        profile = get_vehicle(data.types[t])
+        r_uav = profile.r_uav
         cl = [r for r in part if r["profile"] == "centreline"]
         for keep, alpha in ((True, 1.0), (False, 0.35)):
             sel = [r for r in cl if (r["n_passes"] >= MIN_PASSES) == keep]
@@ -91,22 +103,23 @@ def save_force_curve(out_dir: Path, vehicle: str = "paper",
             y = np.array([r["fc_mean"] for r in sel])
             err = np.array([[r["fc_mean"] - r["fc_p10"] for r in sel],
                             [r["fc_p90"] - r["fc_mean"] for r in sel]])
-            ax_c.errorbar(x, y, yerr=np.abs(err), fmt=marks[t], color="k", alpha=alpha,
-                          ms=4, capsize=2, label=f"measured {VEHICLE_OF_TYPE[t]} over "
-                          f"{VEHICLE_OF_TYPE[t]}" + ("" if keep else f" (< {MIN_PASSES} passes)"))
+            ax_c.errorbar(x, y, yerr=np.abs(err), fmt=marks.get(t, "o"), color="k",
+                          alpha=alpha, ms=4, capsize=2,
+                          label=f"measured {profile.name} over {profile.name}"
+                          + ("" if keep else f" (< {MIN_PASSES} passes)"))
     ax_c.set_xlim(0, gaps_r[-1])
     ax_c.set_ylim(-1.5, 0.05)
     ax_c.set_xlabel("vertical gap below a hovering UAV (r_uav)")
     ax_c.set_ylabel("push (weights; < 0 down)")
     ax_c.set_title(f"Centreline, vehicle '{vehicle}' (r_uav = {get_vehicle(vehicle).r_uav:.4g} m);"
-                   " bars: measured p10-p90 (Neural-Swarm)")
+                   f" bars: measured p10-p90 ({data.name})")
     ax_c.grid(alpha=0.3)
     ax_c.legend(fontsize=7, ncol=3, loc="lower right")
     lateral_rows = []
-    for k, (lo, hi) in enumerate(LATERAL_BANDS):
+    for k, (lo, hi) in enumerate(bands):
         ax = fig.add_subplot(grid[1, k])
         for t, part in measured.items():
-            r_uav = get_vehicle(VEHICLE_OF_TYPE[t]).r_uav
+            r_uav = get_vehicle(data.types[t]).r_uav
             band = [r for r in part if r["profile"] == "lateral" and r["dz_lo"] == lo]
             if not band:
                 continue
@@ -120,7 +133,8 @@ def save_force_curve(out_dir: Path, vehicle: str = "paper",
             y = np.array([r["fc_mean"] for r in band])
             err = np.array([[r["fc_mean"] - r["fc_p10"] for r in band],
                             [r["fc_p90"] - r["fc_mean"] for r in band]])
-            ax.errorbar(x, y, yerr=np.abs(err), fmt=marks[t], color="k", ms=3, capsize=1.5)
+            ax.errorbar(x, y, yerr=np.abs(err), fmt=marks.get(t, "o"), color="k", ms=3,
+                        capsize=1.5)
         ax.set_title(f"lateral, dz {lo:.2f}-{hi:.2f} m", fontsize=9)
         ax.set_xlabel("horizontal offset (r_uav)")
         ax.set_ylim(-1.2, 0.1)
@@ -146,7 +160,7 @@ def save_force_curve(out_dir: Path, vehicle: str = "paper",
         w.writerow(["data_type", "dz_lo", "dz_hi", "model", "gap_r_uav", "offset_r_uav",
                     "push_weights"])
         w.writerows(lateral_rows)
-    scores = zoo_scores(rows)
+    scores = zoo_scores(rows, data.types)
     table = zoo_table(scores)
     md = out_dir / "zoo_scores.md"
     md.write_text(table + "\n")
