@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import shutil
@@ -23,6 +24,10 @@ SPEC = {"episodes": 4, "chunk": 2, "policies": ["orca", "flocking"],
         "base": {"scenario": "random", "scenario_params": {"n": 4}, "max_time": 1.5},
         "grid": {"shape": ["sphere", "cylinder"], "r_alpha": [0.45, 0.6],
                  "h_alpha": [0.6, 1.2]}}
+
+
+MODEL_SPEC = {"episodes": 4, "chunk": 2, "policies": ["ppo:models/m.zip"],
+              "base": {"scenario": "random", "scenario_params": {"n": 3}, "max_time": 1.0}}
 
 
 def _strip(records):
@@ -118,11 +123,14 @@ def test_a_sweep_joins_a_running_cluster(tmp_path):
     # its own temp dir (short: Ray's socket paths must fit), so that the machine's record
     # of its latest cluster (what --address auto reads) is left alone
     temp = tempfile.mkdtemp(prefix="dwray", dir="/tmp")
+    # the head's workers run in the head's folder, not the driver's: a model file the
+    # driver names by a relative path is not where they look, unless it is shipped
+    (tmp_path / "head").mkdir()
     head = subprocess.Popen([ray_bin, "start", "--head", "--block", f"--port={port}",
                              "--num-cpus=2", "--include-dashboard=false",
                              "--disable-usage-stats", f"--temp-dir={temp}"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+                            start_new_session=True, cwd=tmp_path / "head")
     address = f"127.0.0.1:{port}"
     try:
         deadline = time.time() + 120
@@ -132,6 +140,15 @@ def test_a_sweep_joins_a_running_cluster(tmp_path):
             time.sleep(0.5)
         spec = tmp_path / "spec.json"
         spec.write_text(json.dumps(SPEC))
+        learned = importlib.util.find_spec("stable_baselines3") is not None
+        if learned:
+            from dwenv.models import MODELS_DIR
+
+            (tmp_path / "driver" / "models").mkdir(parents=True)
+            for ext in ("zip", "json"):
+                shutil.copy(MODELS_DIR / f"ppo_paper4.{ext}",
+                            tmp_path / "driver" / "models" / f"m.{ext}")
+            (tmp_path / "driver" / "model.json").write_text(json.dumps(MODEL_SPEC))
         res = subprocess.run([sys.executable, "-m", "dwenv.cli", "sweep", str(spec), "--out",
                               str(tmp_path / "cluster"), "--address", address,
                               "--no-progress"], capture_output=True, text=True, timeout=600)
@@ -142,6 +159,12 @@ def test_a_sweep_joins_a_running_cluster(tmp_path):
                               str(tmp_path / "env"), "--no-progress"], capture_output=True,
                              text=True, timeout=600, env=env)
         assert res.returncode == 0, res.stderr[-2000:]
+        if learned:  # a learned model from a file of the driver's, by a relative path
+            res = subprocess.run([sys.executable, "-m", "dwenv.cli", "sweep", "model.json",
+                                  "--out", "model_out", "--address", address, "--no-progress"],
+                                 capture_output=True, text=True, timeout=600,
+                                 cwd=tmp_path / "driver")
+            assert res.returncode == 0, res.stderr[-2000:]
     finally:
         os.killpg(head.pid, signal.SIGKILL)
         head.wait(timeout=60)
@@ -152,6 +175,17 @@ def test_a_sweep_joins_a_running_cluster(tmp_path):
         by_key = {r["cell"]: r for r in joined}
         assert len(joined) == 12
         assert _strip([by_key[r["cell"]] for r in serial]) == _strip(serial)
+    if learned:  # the shipped model flew what the driver's file flies in-process
+        joined = read_lines(tmp_path / "driver" / "model_out" / "cells.jsonl")
+        here = os.getcwd()
+        try:
+            os.chdir(tmp_path / "driver")
+            serial = run_sweep(MODEL_SPEC, tmp_path / "model_serial", workers=1,
+                               progress=False)
+        finally:
+            os.chdir(here)
+        assert len(joined) == 1 and _strip(joined) == _strip(serial)
+        assert joined[0]["model_sha256"] == serial[0]["model_sha256"]
     # a cluster that is not there is a prompt error (ray.init alone would retry without
     # end), not a hang or a silent local run
     res = subprocess.run([sys.executable, "-m", "dwenv.cli", "sweep", str(spec), "--out",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -24,6 +25,12 @@ def training_args(model_path) -> dict | None:
     then ``args.json`` in the model's folder and the one above (``checkpoints/``); a file
     counts when it holds a ``scenario`` key.
     """
+    found = training_args_file(model_path)
+    return None if found is None else found[1]
+
+
+def training_args_file(model_path) -> tuple[Path, dict] | None:
+    """The file :func:`training_args` reads, and what it holds; ``None``: none found."""
     from dwenv.models import describe
 
     own = describe(model_path)
@@ -34,7 +41,7 @@ def training_args(model_path) -> dict | None:
             except json.JSONDecodeError:
                 continue
             if isinstance(data, dict) and "scenario" in data:
-                return data
+                return cand, data
     return None
 
 

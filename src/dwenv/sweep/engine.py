@@ -21,23 +21,31 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from dwenv.sweep.shipping import model_digest, payload
 from dwenv.sweep.spec import Cell, SweepSpec, load_spec
 from dwenv.sweep.store import SweepStore
 
 
-def run_chunk(cell: Cell, first: int, n: int) -> dict:
-    """Fly episodes ``first .. first + n - 1`` of ``cell``; their per-episode statistics."""
+def run_chunk(cell: Cell, first: int, n: int, model: dict | None = None) -> dict:
+    """Fly episodes ``first .. first + n - 1`` of ``cell``; their per-episode statistics.
+
+    ``model``: the learned model's files, shipped by the driver
+    (:func:`dwenv.sweep.shipping.payload`), flown in place of ``cell.policy``'s path."""
+    from dwenv import __version__
     from dwenv.evaluation import evaluate
     from dwenv.policy import make_policy
+    from dwenv.sweep.shipping import materialise
 
     start = time.perf_counter()
-    policy = make_policy(cell.policy, rule=cell.planner_rule, params=cell.planner)
+    name = cell.policy if model is None else materialise(model)
+    policy = make_policy(name, rule=cell.planner_rule, params=cell.planner)
     res = evaluate(policy, cell.config(), n, cell.seed + first, progress=False)
     records = []
     for r in res.records:  # renumber: episode k of the cell, seed seed + k
         records.append({**r, "episode": first + r["episode"], "base_seed": cell.seed})
     return {"cell": cell.key, "first": first, "n": n, "records": records,
-            "wall_s": time.perf_counter() - start, "pid": os.getpid()}
+            "wall_s": time.perf_counter() - start, "pid": os.getpid(),
+            "host": socket.gethostname(), "dwenv_version": __version__}
 
 
 def check_policies(cells: Sequence[Cell]) -> None:
@@ -66,7 +74,43 @@ def cell_record(cell: Cell, chunks: Sequence[dict]) -> dict:
               "episodes": cell.episodes, "seed": cell.seed, "planner": cell.planner,
               "aggregates": aggregate(records), "records": records,
               "wall_s": sum(c["wall_s"] for c in chunks)}
+    digests = {c["model_sha256"] for c in chunks if "model_sha256" in c}
+    if digests:  # a learned policy: which files it flew (one set: see check_resumable)
+        record["model_sha256"] = digests.pop()
     return json.loads(dumps(record, indent=None))
+
+
+def check_resumable(cells: Sequence[Cell], digests: dict[str, str | None],
+                    done: dict[str, dict], chunks_done: dict, out) -> None:
+    """Refuse to resume cells, or chunks, that a learned policy flew with other files than
+    it has now (its ``.zip`` retrained at the same path): their episodes are not this
+    model's, and joining them to new ones would give a record of neither."""
+    for c in cells:
+        now = digests.get(c.policy)
+        if now is None:
+            continue
+        earlier = [done[c.key]] if c.key in done else []
+        earlier += [ch for (key, _), ch in chunks_done.items() if key == c.key]
+        for rec in earlier:
+            was = rec.get("model_sha256")
+            if was is not None and was != now:
+                raise ValueError(
+                    f"out = {str(out)!r}: cell {c.key} ({c.policy}) was flown with model "
+                    f"files of SHA-256 {was[:12]}..., and {c.policy[4:]!r} is now "
+                    f"{now[:12]}...: the model changed since; give another --out, or "
+                    "--fresh to fly the whole sweep again")
+
+
+def check_worker(chunk: dict) -> None:
+    """A chunk flown by another dwenv than the driver's (a cluster node with another
+    version installed) is refused: its episodes need not be this version's."""
+    from dwenv import __version__
+
+    theirs = chunk.get("dwenv_version", __version__)
+    if theirs != __version__:
+        raise ValueError(f"a worker on {chunk.get('host', '?')} (pid {chunk.get('pid')}) runs "
+                         f"dwenv {theirs}, and this driver dwenv {__version__}: install "
+                         "the same dwenv on every node of the cluster")
 
 
 # how long a cluster's head may take to accept a connection before it counts as absent
@@ -184,6 +228,9 @@ def _run_cells(cells, store, chunk, workers, address, progress, on_cell) -> list
                                            for f in range(0, c.episodes, chunk)
                                            if (c.key, f) in chunks_done] for c in todo}
     by_key = {c.key: c for c in cells}
+    digests = {p: model_digest(p) for p in dict.fromkeys(c.policy for c in cells)
+               if p.startswith("ppo:")}
+    check_resumable(cells, digests, done, chunks_done, store.out)
     bar_cells = tqdm(total=len(cells), initial=len(cells) - len(todo), desc="cells",
                      unit="cell", disable=not progress, position=0)
     total_ep = sum(c.episodes for c in cells)
@@ -192,6 +239,10 @@ def _run_cells(cells, store, chunk, workers, address, progress, on_cell) -> list
                   + sum(ch["n"] for v in have.values() for ch in v))
 
     def finish(chunk: dict) -> None:
+        check_worker(chunk)
+        digest = digests.get(by_key[chunk["cell"]].policy)
+        if digest is not None:
+            chunk["model_sha256"] = digest
         store.add_chunk(chunk)
         bar_ep.update(chunk["n"])
         key = chunk["cell"]
@@ -221,7 +272,13 @@ def _run_cells(cells, store, chunk, workers, address, progress, on_cell) -> list
         else:
             ray = _ray(address, workers)
             remote = ray.remote(num_cpus=1)(run_chunk)
-            pending = [remote.remote(*job) for job in jobs]
+            # a model file of the driver's travels through the object store, once
+            shipped = {}
+            for p in dict.fromkeys(job[0].policy for job in jobs):
+                files = payload(p)
+                if files is not None:
+                    shipped[p] = ray.put(files)
+            pending = [remote.remote(*job, shipped.get(job[0].policy)) for job in jobs]
             while pending:
                 ready, pending = ray.wait(pending, num_returns=1)
                 try:

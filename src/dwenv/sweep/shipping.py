@@ -1,0 +1,93 @@
+"""Learned models travel with a sweep's tasks, and say which files they are.
+
+A ``ppo:PATH`` policy names a file on the driver's disk, which a Ray worker on another
+node does not have, and which a worker of a ``ray start`` cluster, even on this machine,
+looks for from the head's working folder, not the driver's (a relative path then fails,
+or finds another file). So the driver reads the model once, its ``.zip`` and the
+training arguments beside it (what :class:`dwenv.learned.SB3Policy` reads), and puts
+them in Ray's object store; each worker writes them once into a cache folder named by
+their digest and flies the model from there (:func:`materialise`). A committed model
+(``ppo:NAME``) ships inside the package every node has installed, and flies from there.
+
+The digest (:func:`model_digest`, SHA-256 over the files' bytes) goes into
+every chunk and cell record a learned policy flies, so that a sweep resumed after its
+model's file was replaced does not join the new model's episodes to the old one's.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+CACHE_DIR = "dwenv-models"  # under the system's temp folder, one folder a digest
+
+
+def model_files(policy: str) -> dict[str, Path] | None:
+    """The files a ``ppo:`` policy flies, by the names they take beside one another
+    (``{"m.zip": ..., "m.json": ...}``: the weights and their training arguments, where
+    there are any); ``None`` for a scripted planner."""
+    if not policy.startswith("ppo:"):
+        return None
+    from dwenv.learned import training_args_file
+    from dwenv.models import resolve
+
+    name = policy[4:]
+    weights = resolve(name)
+    files = {weights.name: weights}
+    found = training_args_file(name)
+    if found is not None:
+        files[weights.with_suffix(".json").name] = found[0]
+    return files
+
+
+def model_digest(policy: str) -> str | None:
+    """SHA-256 (hex) of the files :func:`model_files` names, by their contents and roles
+    (weights, training arguments), not their names: one model copied under another name
+    has one digest. ``None`` for a planner."""
+    files = model_files(policy)
+    if files is None:
+        return None
+    h = hashlib.sha256()
+    for name in sorted(files, key=lambda n: not n.endswith(".zip")):  # weights first
+        data = files[name].read_bytes()
+        h.update(f"{'weights' if name.endswith('.zip') else 'args'}\0{len(data)}\0".encode())
+        h.update(data)
+    return h.hexdigest()
+
+
+def is_committed(policy: str) -> bool:
+    """Whether ``ppo:NAME`` is a committed model (it ships in the package)."""
+    from dwenv.models import committed_name
+
+    return policy.startswith("ppo:") and committed_name(policy[4:]) is not None
+
+
+def payload(policy: str) -> dict | None:
+    """What a worker needs to fly a ``ppo:PATH`` model from a file of the driver's: its
+    files' bytes and their digest. ``None`` for planners and committed models."""
+    if not policy.startswith("ppo:") or is_committed(policy):
+        return None
+    files = model_files(policy)
+    zip_name = next(n for n in files if n.endswith(".zip"))
+    return {"digest": model_digest(policy), "zip": zip_name,
+            "files": {name: path.read_bytes() for name, path in files.items()}}
+
+
+def materialise(model: dict, root: str | os.PathLike | None = None) -> str:
+    """Write a :func:`payload` into ``root/dwenv-models/<digest>/`` (the system's temp
+    folder by default), once per digest, and return the ``ppo:`` name of its ``.zip``.
+    Each file is written under a temporary name and moved into place, so workers that
+    materialise the same model at once never read a half-written file."""
+    folder = Path(root or tempfile.gettempdir()) / CACHE_DIR / model["digest"]
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, data in model["files"].items():
+        target = folder / name
+        if target.is_file() and target.stat().st_size == len(data):
+            continue
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.")
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, target)
+    return "ppo:" + str(folder / model["zip"])
