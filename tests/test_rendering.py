@@ -51,6 +51,26 @@ def test_record_and_replay_gif(tmp_path, capsys, monkeypatch):
         replay(npz, tmp_path / "ep.avi")
 
 
+def test_replay_refuses_what_is_no_recording_before_it_renders(tmp_path, capsys, monkeypatch):
+    (tmp_path / "text.npz").write_text("not an archive")
+    np.savez(tmp_path / "other.npz", a=np.zeros(3))
+    np.save(tmp_path / "bare.npy", np.zeros(2))
+    for name, reason in (("text.npz", "not an .npz archive of arrays"),
+                         ("other.npz", "it lacks ['meta', 't', 'pos', 'att', 'goal', "
+                                       "'dw_lin']"),
+                         ("bare.npy", "one array, not an .npz")):
+        assert main(["replay", str(tmp_path / name), "--out", str(tmp_path / "x.gif")]) == 2
+        err = capsys.readouterr().err
+        assert f"not a dwenv recording ({reason}); record one with dwenv record" in err
+    assert not (tmp_path / "x.gif").exists()
+    # an .mp4 where ffmpeg is missing is refused by its name, before any frame
+    from matplotlib import animation
+
+    monkeypatch.setattr(animation.FFMpegWriter, "isAvailable", classmethod(lambda cls: False))
+    with pytest.raises(ValueError, match=r"out = '.*ep\.mp4': writing \.mp4 needs ffmpeg"):
+        replay(tmp_path / "text.npz", tmp_path / "ep.mp4")
+
+
 def test_recorder_needs_frames(tmp_path):
     rec = EpisodeRecorder(dwenv.EnvConfig())
     with pytest.raises(ValueError, match="nothing recorded"):

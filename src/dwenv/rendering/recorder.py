@@ -61,6 +61,29 @@ class EpisodeRecorder:
         return path
 
 
+# what every recording holds (EpisodeRecorder.save); newer ones add more
+RECORDING_FIELDS = ("meta", "t", "pos", "att", "goal", "dw_lin")
+
+
+def _load_recording(path):
+    """The arrays of a recording, or a ValueError saying why ``path`` is none."""
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:  # not an .npz at all (numpy then speaks of pickles)
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else (
+            "not an .npz archive of arrays")
+        raise ValueError(f"file = {str(path)!r}: not a dwenv recording ({reason}); record "
+                         "one with dwenv record") from None
+    if not hasattr(data, "files"):  # a bare .npy array
+        raise ValueError(f"file = {str(path)!r}: not a dwenv recording (one array, not an "
+                         ".npz); record one with dwenv record")
+    missing = [f for f in RECORDING_FIELDS if f not in data.files]
+    if missing or ("jet_pairs" not in data.files and "in_jet" not in data.files):
+        raise ValueError(f"file = {str(path)!r}: not a dwenv recording (it lacks "
+                         f"{missing or ['jet_pairs']}); record one with dwenv record")
+    return data
+
+
 def replay(path, out, fps: int = 25, every: int = 4, trail: int = 150,
            size=(1280, 720), progress: bool = True) -> Path:
     """Render a recorded episode to ``out`` (``.gif`` with Pillow, ``.mp4`` with ffmpeg).
@@ -85,14 +108,14 @@ def replay(path, out, fps: int = 25, every: int = 4, trail: int = 150,
         raise ValueError(f"out = {str(out)!r}: must end in .gif or .mp4")
     if every < 1:
         raise ValueError(f"every = {every!r}: must be an integer >= 1")
-    data = np.load(path)
+    if out.suffix == ".mp4" and not animation.FFMpegWriter.isAvailable():
+        raise ValueError(f"out = {str(out)!r}: writing .mp4 needs ffmpeg on the PATH (e.g. "
+                         "apt-get install ffmpeg); write a .gif instead")
+    data = _load_recording(path)
     meta = json.loads(str(data["meta"]))
     shape = Shape(meta["shape"], meta["r_alpha"], meta["h_alpha"])
     viewer = Viewer(shape=shape, r_uav=meta["r_uav"], size=size)
     if out.suffix == ".mp4":
-        if not animation.FFMpegWriter.isAvailable():
-            raise RuntimeError("writing .mp4 needs ffmpeg on the PATH (e.g. apt-get install "
-                               "ffmpeg); write a .gif instead")
         writer = animation.FFMpegWriter(fps=fps)
     else:
         writer = animation.PillowWriter(fps=fps)
