@@ -131,6 +131,18 @@ def test_bad_input_errors():
     e.step({a: np.full(3, 7.0) for a in e.agents})
 
 
+def test_reset_seeds():
+    e = dwenv.parallel_env(**SMALL)
+    for bad in (-1, 1.5, True, "3"):
+        with pytest.raises(ValueError, match=rf"seed = {bad!r}: must be None or an integer >= 0"):
+            e.reset(seed=bad)
+    # a numpy integer (what rng.integers gives) seeds as the same int does
+    a, b = e.reset(seed=np.int64(7))[0], e.reset(seed=7)[0]
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    with pytest.raises(ValueError, match=r"seed = -2: must be None or an integer >= 0"):
+        dwenv.env(**SMALL).reset(seed=-2)
+
+
 @pytest.mark.parametrize("kw, msg", [
     (dict(r_alpha=-0.1), r"EnvConfig.r_alpha = -0.1: must be a finite number > 0"),
     (dict(shape="cube"), r"Shape.kind = 'cube'"),

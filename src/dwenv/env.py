@@ -19,6 +19,7 @@ from dwenv.core.observation import global_state as _global_state
 from dwenv.core.observation import obs_dim, observe, state_dim
 from dwenv.core.reward import default_reward
 from dwenv.rendering.pacing import RealTimePacer
+from dwenv.validation import check_seed
 
 
 class DownwashParallelEnv(ParallelEnv):
@@ -108,6 +109,9 @@ class DownwashParallelEnv(ParallelEnv):
 
     # -- episode --------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):
+        # ``options`` is taken and not read (PettingZoo's api_test passes one): the scene
+        # is set in the config (start, goal, scenario, scenario_params)
+        seed = check_seed("seed", seed)
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(seed)
         if seed is not None:  # so that a loop of action_space(a).sample() repeats too

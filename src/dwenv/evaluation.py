@@ -21,6 +21,7 @@ from dwenv.config import EnvConfig
 from dwenv.core import engine
 from dwenv.core.state import take_episodes
 from dwenv.provenance import provenance, write_json
+from dwenv.validation import check_seed
 
 
 def no_reward(config, prev, state, action, events) -> np.ndarray:
@@ -167,6 +168,7 @@ def evaluate(policy, config: EnvConfig, episodes: int = 100, seed: int = 0,
     for name, value, lo in (("episodes", episodes, 1), ("batch_size", batch_size, 1)):
         if not (isinstance(value, int) and value >= lo):
             raise ValueError(f"{name} = {value!r}: must be an integer >= {lo}")
+    seed = check_seed("seed", seed, optional=False)
     records: list[dict] = []
     bar = tqdm(total=episodes, desc=desc, disable=not progress, leave=False)
     compacts = hasattr(policy, "compact")

@@ -37,6 +37,7 @@ from dwenv.core.observation import obs_dim, observe, observed_neighbors
 from dwenv.core.reward import default_reward
 from dwenv.core.state import STATE_TYPES
 from dwenv.residual import ResidualSpec, augment, combine
+from dwenv.validation import check_seed
 
 
 def replace_episodes(state, fresh, idx: np.ndarray):
@@ -146,6 +147,11 @@ class DownwashVecEnv(VecEnv):
         self._state = None
 
     # -- the VecEnv contract --------------------------------------------------------------
+    def seed(self, seed: int | None = None):
+        """SB3's: copy b draws from ``seed + b`` at the next reset (``None``: a random
+        seed); a seed that is no integer >= 0 is refused by name."""
+        return super().seed(check_seed("seed", seed))
+
     def reset(self) -> np.ndarray:
         seeds = self._seeds[: self.n_copies]
         if self._rngs is None or any(s is not None for s in seeds):

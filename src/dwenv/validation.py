@@ -4,6 +4,7 @@ the field, the bad value and the allowed range."""
 from __future__ import annotations
 
 import math
+import operator
 
 
 def _is_number(value) -> bool:
@@ -45,6 +46,21 @@ def check_int(owner: str, name: str, value, minimum: int) -> None:
     """An integer >= minimum."""
     if not (isinstance(value, int) and not isinstance(value, bool) and value >= minimum):
         raise ValueError(f"{owner}.{name} = {value!r}: must be an integer >= {minimum}")
+
+
+def check_seed(name: str, value, optional: bool = True) -> int | None:
+    """A seed as numpy's generators take it: an integer >= 0 (a numpy integer too, as
+    ``rng.integers`` gives), or ``None`` where ``optional``. Returns it as an ``int``."""
+    if value is None and optional:
+        return None
+    try:
+        seed = operator.index(value)  # int and numpy integers, not floats or strings
+    except TypeError:
+        seed = -1
+    if isinstance(value, bool) or seed < 0:
+        allowed = "None or an integer >= 0" if optional else "an integer >= 0"
+        raise ValueError(f"{name} = {value!r}: must be {allowed}")
+    return seed
 
 
 def check_bool(owner: str, name: str, value) -> None:
