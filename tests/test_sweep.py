@@ -14,6 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from dwenv.sweep import load_spec, run_sweep
@@ -347,3 +348,39 @@ def test_table1_runs_without_ray_and_takes_orca_jet(monkeypatch, tmp_path, capsy
     rows = json.loads((tmp_path / "table1.json").read_text())["rows"]
     assert [r["planner"] for r in rows] == ["orca_jet"] * 4
     assert rows[0]["paper_success_rate"] is None  # the paper has no orca_jet
+
+
+def test_sweep_plot_without_shapes_draws_success_over_the_swept_setting(tmp_path, monkeypatch):
+    """A sweep that varies no shape gets one chart, success over its numeric setting with a
+    line per policy, not a heat map of one tile per cell."""
+    import matplotlib.figure
+
+    from dwenv.sweep.plot import plot_sweep
+
+    spec = {"episodes": 2, "policies": ["orca", "flocking"],
+            "base": {"scenario": "random", "max_time": 1.0},
+            "grid": {"scenario_params.n": [3, 4, 5]}}
+    records = run_sweep(spec, tmp_path / "o", workers=1, progress=False)
+    seen = {}
+
+    def keep(fig, *args, **kwargs):
+        seen["axes"] = fig.axes
+        return real(fig, *args, **kwargs)
+
+    real = matplotlib.figure.Figure.savefig
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep)
+    assert plot_sweep(records, tmp_path / "p.png").stat().st_size > 10_000
+    (ax,) = seen["axes"]
+    assert ax.get_xlabel() == "scenario_params.n"
+    lines = {t.get_text() for t in ax.get_legend().get_texts()}
+    assert lines == {"policy orca", "policy flocking"}
+    xs = sorted(set(np.round(np.concatenate([ln.get_xdata() for ln in ax.get_lines()
+                                             if len(ln.get_xdata()) == 3]))))
+    assert xs == [3.0, 4.0, 5.0]  # each line set a little aside, so equal points both show
+    # no numeric setting: a bar a cell
+    records = run_sweep({**spec, "grid": {"downwash_params.force_model": ["jet", "bounded"]},
+                         "policies": ["orca"]}, tmp_path / "b", workers=1, progress=False)
+    plot_sweep(records, tmp_path / "b.png")
+    (ax,) = seen["axes"]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["force_model jet",
+                                                             "force_model bounded"]

@@ -5,6 +5,9 @@ cylinder's h_alpha, and a bottom row ``sphere`` holds the sphere cells (which ha
 h_alpha). A tile shows the success rate in % with its 95% Wilson interval below;
 tiles the sweep did not run are blank. Cells that differ in anything else (another
 scenario, planner parameter, ...) go to panels of their own, named by what differs.
+A sweep that varies no shape (every panel would hold one tile: fleet sizes, force
+models, planner parameters) is drawn instead as success over the numeric setting with the
+most values, a line per combination of the others, or as bars where none is a number.
 The numbers behind the figure are ``cells.jsonl`` and the ``summary.csv`` written beside.
 """
 
@@ -67,6 +70,8 @@ def plot_sweep(records: list[dict], path: Path) -> Path:
     for r in rows:
         key = tuple(sorted((k, str(v)) for k, v in r.items() if k not in fixed))
         panels.setdefault(key, []).append(r)
+    if panels and all(len(cells) == 1 for cells in panels.values()):
+        return _plot_profile(rows, path)  # nothing varies the shape: success over what does
     # what every panel shares goes to the figure's title, what tells them apart to theirs
     common = set.intersection(*(set(k) for k in panels)) if panels else set()
     n = len(panels)
@@ -103,6 +108,72 @@ def plot_sweep(records: list[dict], path: Path) -> Path:
     fig.suptitle(f"Sweep: success over the interaction shape ({'/'.join(map(str, episodes))} "
                  "episodes a tile; 95% Wilson intervals)" + (f"\n{shared}" if shared else ""),
                  fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+_STATS = ("cell", "episodes", "seed", "success_rate", "success_lo", "success_hi",
+          "transition_time_mean", "collision_rate", "stuck_rate", "wall_s")
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _plot_profile(rows: list[dict], path: Path) -> Path:
+    """A sweep that does not vary the shape: success (with its interval) over the numeric
+    setting with the most values, one line per combination of the other settings that
+    vary (the policy, the force model ...); a bar per cell where no setting is a number."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    keys = list(dict.fromkeys(k for r in rows for k in r if k not in _STATS))
+    vary = [k for k in keys if len({str(r.get(k)) for r in rows}) > 1]
+    columns = {k: tuple(str(r.get(k)) for r in rows) for k in vary}
+    # one setting under two names (downwash_params.force_model and force_model): the shorter
+    vary = [k for k in vary if not any(columns[o] == columns[k] and (len(o), o) < (len(k), k)
+                                       for o in vary)]
+    numeric = [k for k in vary if all(_number(r.get(k)) for r in rows)]
+    x_key = max(numeric, key=lambda k: len({r[k] for r in rows}), default=None)
+    shared = "; ".join(f"{k} {rows[0].get(k)}" for k in keys if k not in vary)
+    fig, ax = plt.subplots(figsize=(7.2, 4.6))
+    if x_key is not None:
+        others = [k for k in vary if k != x_key]
+        series: dict[str, list[dict]] = {}
+        for r in rows:
+            label = ", ".join(f"{k} {r.get(k)}" for k in others) or "all"
+            series.setdefault(label, []).append(r)
+        values = [r[x_key] for r in rows]
+        span = (max(values) - min(values)) or 1.0
+        for k, (label, part) in enumerate(series.items()):
+            part = sorted(part, key=lambda r: r[x_key])
+            dodge = (k - (len(series) - 1) / 2) * 0.012 * span  # equal points side by side
+            x = np.array([r[x_key] for r in part], dtype=float) + dodge
+            y = np.array([100 * r["success_rate"] for r in part])
+            err = np.array([[100 * (r["success_rate"] - r["success_lo"]) for r in part],
+                            [100 * (r["success_hi"] - r["success_rate"]) for r in part]])
+            ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=label)
+        ax.set_xlabel(x_key)
+        if len(series) > 1:
+            ax.legend(fontsize=7)
+    else:
+        labels = [", ".join(f"{k} {r.get(k)}" for k in vary) or r["cell"] for r in rows]
+        y = np.array([100 * r["success_rate"] for r in rows])
+        err = np.array([[100 * (r["success_rate"] - r["success_lo"]) for r in rows],
+                        [100 * (r["success_hi"] - r["success_rate"]) for r in rows]])
+        ax.bar(range(len(rows)), y, yerr=err, capsize=3, color="C0")
+        ax.set_xticks(range(len(rows)), labels, rotation=30, ha="right", fontsize=7)
+    ax.set_ylim(0, 105)
+    ax.set_ylabel("success % [95% Wilson CI]")
+    ax.grid(alpha=0.3)
+    episodes = sorted({r["episodes"] for r in rows})
+    ax.set_title(f"Sweep: success ({'/'.join(map(str, episodes))} episodes a point)"
+                 + (f"\n{shared}" if shared else ""), fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
