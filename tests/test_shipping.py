@@ -61,10 +61,15 @@ def test_a_resumed_sweep_refuses_cells_of_a_model_since_replaced(tmp_path):
                if ch["cell"] == first[1]["cell"])
     assert run_sweep(spec, out, workers=1, progress=False) == first  # unchanged: resumed
     _model_copy(tmp_path / "driver", source="residual_orca_sphere")  # retrained in place
+    assert run_sweep(spec, out, workers=1, progress=False) == first  # nothing left to fly
+    more = {**spec, "grid": {"r_alpha": [0.45, 0.5]}}  # 0.45 is the cells above
     with pytest.raises(ValueError, match=r"cell \w{8} \(ppo:.*m\.zip\) was flown with model "
                                          r"files of SHA-256 \w{12}\.\.\., and .* is now "
                                          r"\w{12}\.\.\.: the model changed since"):
-        run_sweep(spec, out, workers=1, progress=False)
+        run_sweep(more, out, workers=1, progress=False)
+    assert len(read_lines(out / "cells.jsonl")) == 2  # refused before any new cell flew
+    path.unlink()  # a finished sweep reads back without its model
+    assert run_sweep(spec, out, workers=1, progress=False) == first
 
 
 def test_a_worker_of_another_dwenv_is_refused():

@@ -228,7 +228,9 @@ def _run_cells(cells, store, chunk, workers, address, progress, on_cell) -> list
                                            for f in range(0, c.episodes, chunk)
                                            if (c.key, f) in chunks_done] for c in todo}
     by_key = {c.key: c for c in cells}
-    digests = {p: model_digest(p) for p in dict.fromkeys(c.policy for c in cells)
+    # the learned models still to fly: their files' digests (a finished sweep whose model
+    # file is gone since still reads back), checked against what they flew before
+    digests = {p: model_digest(p) for p in dict.fromkeys(c.policy for c in todo)
                if p.startswith("ppo:")}
     check_resumable(cells, digests, done, chunks_done, store.out)
     bar_cells = tqdm(total=len(cells), initial=len(cells) - len(todo), desc="cells",
