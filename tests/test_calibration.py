@@ -181,6 +181,14 @@ def test_a_data_set_is_refused_by_name_when_it_cannot_be_read(tmp_path):
     (tmp_path / "nan.csv").write_text("\n".join(lines[:2] + [",".join(fields)]) + "\n")
     with pytest.raises(ValueError, match=r"row 1: fc_mean = nan: must be finite"):
         load_flight_data(tmp_path / "nan.csv", types={"big": "paper", "cf": "crazyflie"})
+    (tmp_path / "short.csv").write_text("\n".join(lines[:2] + ["centreline"]) + "\n")
+    with pytest.raises(ValueError, match=r"row 1: dz_lo = None: must be a number"):
+        load_flight_data(tmp_path / "short.csv", types={"big": "paper", "cf": "crazyflie"})
+    fields = lines[2].split(",")
+    fields[1] = ""  # upper_type
+    (tmp_path / "blank.csv").write_text("\n".join(lines[:2] + [",".join(fields)]) + "\n")
+    with pytest.raises(ValueError, match=r"row 1: upper_type = '': must be a name"):
+        load_flight_data(tmp_path / "blank.csv", types={"big": "paper", "cf": "crazyflie"})
     with pytest.raises(ValueError, match=r"'.*nope.csv': no such file"):
         load_flight_data(tmp_path / "nope.csv")
 

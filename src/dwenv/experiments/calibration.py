@@ -75,7 +75,11 @@ def _read_csv(name: str, path: str | Path | None, columns: tuple[str, ...]) -> l
                     raise ValueError(f"data file {where}, row {line}: {key} = {value!r}: "
                                      "must be a number") from None
         for key in columns:
-            if key not in _TEXT_COLUMNS and not math.isfinite(row[key]):
+            if key in _TEXT_COLUMNS:
+                if not (isinstance(row[key], str) and row[key]):
+                    raise ValueError(f"data file {where}, row {line}: {key} = {row[key]!r}: "
+                                     "must be a name")
+            elif not math.isfinite(row[key]):
                 raise ValueError(f"data file {where}, row {line}: {key} = {row[key]!r}: "
                                  "must be finite")
         if "profile" in columns and row["profile"] not in PROFILES:
