@@ -87,6 +87,18 @@ def test_cli_errors_are_named_not_tracebacks(tmp_path, capsys, argv, message):
     assert message in capsys.readouterr().err
 
 
+def test_a_run_folder_given_as_a_model_says_which_file_to_give(tmp_path):
+    from dwenv.models import resolve
+
+    (tmp_path / "run").mkdir()
+    with pytest.raises(ValueError, match=r"is a folder; give the \.zip of a saved SB3 PPO"):
+        resolve(tmp_path / "run")
+    (tmp_path / "run" / "final.zip").write_bytes(b"")
+    with pytest.raises(ValueError, match=r"is a folder; give one of its \['final\.zip'\]"):
+        resolve(tmp_path / "run")
+    assert resolve(tmp_path / "run" / "final") == tmp_path / "run" / "final.zip"
+
+
 def test_reward_fn_shape_and_start_below_ground_are_refused():
     cfg = EnvConfig(scenario="swap", scenario_params={"n": 2})
     state = engine.reset(cfg, [np.random.default_rng(0)])

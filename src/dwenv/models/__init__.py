@@ -69,6 +69,11 @@ def resolve(model: str | Path) -> Path:
     name = committed_name(model)
     if name is not None:
         return MODELS_DIR / f"{_weights_of(name)}.zip"
+    if path.is_dir():  # a run's folder: say which file in it to give
+        inside = sorted(p.name for p in path.glob("*.zip"))
+        hint = f"one of its {inside}" if inside else "the .zip of a saved SB3 PPO"
+        raise ValueError(f"model = {str(model)!r}: is a folder; give {hint} (a training run "
+                         "saves final.zip)")
     raise ValueError(f"model = {str(model)!r}: no such file and no committed model of that "
                      f"name; give the path of a saved SB3 PPO .zip or one of {available()}")
 
