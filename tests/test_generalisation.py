@@ -97,3 +97,16 @@ def test_policy_overrides_fly_the_policy_alone_on_its_own_config(tmp_path, capsy
 def test_bad_settings_are_refused(kw, message):
     with pytest.raises(ValueError, match=message):
         GeneralisationConfig(policy="orca", **kw)
+
+
+def test_a_bad_policy_or_baseline_is_refused_before_any_folder(tmp_path, capsys):
+    from dwenv.cli import main
+
+    with pytest.raises(ValueError, match=r"policy = 'nope': must be one of"):
+        GeneralisationConfig(policy="orca", against=("nope",))
+    with pytest.raises(ValueError, match=r"no such file and no committed model"):
+        GeneralisationConfig(policy="ppo:/nonexistent.zip")
+    out = tmp_path / "gen"
+    assert main(["generalise", "--policy", "orca", "--against", "nope", "--out",
+                 str(out)]) == 2
+    assert "policy = 'nope'" in capsys.readouterr().err and not out.exists()

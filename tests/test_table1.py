@@ -121,3 +121,10 @@ def test_table1_plot_with_rows_that_never_succeed(tmp_path):
                            "success_ci95": [0.05, 0.2]}
             path = table1.plot_table(rows, tmp_path / f"t{k}.png", criterion="c")
             assert path.stat().st_size > 10_000
+
+
+def test_table1_refuses_no_episodes_by_name(capsys):
+    with pytest.raises(ValueError, match=r"Table1Config.episodes = 0: must be an integer >= 1"):
+        table1.Table1Config(episodes=0)
+    assert main(["table1", "--episodes", "0"]) == 2  # was a TypeError in the table's print
+    assert "Table1Config.episodes = 0" in capsys.readouterr().err

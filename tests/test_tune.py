@@ -193,3 +193,18 @@ def test_fresh_forgets_the_study(tmp_path, capsys):
     cells = (tmp_path / "trials" / "cells.jsonl").read_text().splitlines()
     assert len(cells) == 2  # the first study's trial cells forgotten too
     capsys.readouterr()
+
+
+def test_a_bad_policy_or_space_file_is_refused_before_any_study(tmp_path, capsys):
+    from dwenv.cli import main
+
+    with pytest.raises(ValueError, match=r"policy = 'orcaa': must be one of"):
+        TuneConfig(policy="orcaa")
+    out = tmp_path / "study"
+    assert main(["tune-shape", "--policy", "orcaa", "--shape", "cylinder", "--out",
+                 str(out)]) == 2
+    assert "policy = 'orcaa'" in capsys.readouterr().err
+    assert not out.exists()  # no study, no folder
+    assert main(["tune-shape", "--policy", "orca", "--shape", "cylinder", "--space",
+                 str(tmp_path / "none.toml"), "--out", str(out)]) == 2
+    assert f"--space '{tmp_path / 'none.toml'}': no such file" in capsys.readouterr().err

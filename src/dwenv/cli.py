@@ -427,7 +427,7 @@ def cmd_tune_shape(args: argparse.Namespace) -> int:
 
     space = {}
     if args.space:
-        space = load_config_file(args.space)
+        space = load_config_file(args.space, "--space")
         space = space.get("space", space)
     cfg = TuneConfig(policy=args.policy, shape=args.shape, space=space, trials=args.trials,
                      episodes=args.episodes, seed=args.seed,

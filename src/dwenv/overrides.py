@@ -52,32 +52,32 @@ def _put(tree: dict, path: list[str], value: Any, item: str) -> None:
     tree[path[-1]] = value
 
 
-def load_config_file(path: str | Path) -> dict[str, Any]:
-    """The overrides in a TOML or JSON file."""
+def load_config_file(path: str | Path, flag: str = "--config") -> dict[str, Any]:
+    """The overrides in a TOML or JSON file; errors name it as ``flag`` gave it."""
     path = Path(path)
     if not path.is_file():
         what = "a folder, not a file" if path.is_dir() else "no such file"
-        raise ValueError(f"--config {str(path)!r}: {what}")
+        raise ValueError(f"{flag} {str(path)!r}: {what}")
     text = path.read_text()
     if path.suffix == ".toml":
         try:
             import tomllib
         except ModuleNotFoundError:  # Python 3.10
-            raise ValueError(f"--config {str(path)!r}: TOML needs Python >= 3.11; "
+            raise ValueError(f"{flag} {str(path)!r}: TOML needs Python >= 3.11; "
                              "use a .json file") from None
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"--config {str(path)!r}: {exc}") from None
+            raise ValueError(f"{flag} {str(path)!r}: {exc}") from None
     elif path.suffix == ".json":
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise ValueError(f"--config {str(path)!r}: {exc}") from None
+            raise ValueError(f"{flag} {str(path)!r}: {exc}") from None
     else:
-        raise ValueError(f"--config {str(path)!r}: must end in .toml or .json")
+        raise ValueError(f"{flag} {str(path)!r}: must end in .toml or .json")
     if not isinstance(data, dict):
-        raise ValueError(f"--config {str(path)!r}: must hold a table of EnvConfig fields")
+        raise ValueError(f"{flag} {str(path)!r}: must hold a table of settings")
     return data
 
 

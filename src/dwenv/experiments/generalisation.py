@@ -60,6 +60,10 @@ class GeneralisationConfig:
                 raise ValueError(f"{own}.densities: {rho!r} must be > 0")
         if not (isinstance(self.episodes, int) and self.episodes >= 1):
             raise ValueError(f"{own}.episodes = {self.episodes!r}: must be an integer >= 1")
+        from dwenv.policy import make_policy
+
+        for name in (self.policy, *self.against):  # a bad name stops it before any folder
+            make_policy(name, rule=self.planner_rule, load=False)
 
     @property
     def label(self) -> str:

@@ -19,7 +19,7 @@ from dwenv.physics.vehicles import get_vehicle
 from dwenv.policy import PLANNER_RULES, PLANNERS
 from dwenv.provenance import provenance, write_json
 from dwenv.sweep.spec import Cell
-from dwenv.validation import check_choice
+from dwenv.validation import check_choice, check_int
 
 # Table 1 of the paper: (planner, shape, r_alpha) -> (transition time s, success %)
 PAPER = {
@@ -95,6 +95,8 @@ class Table1Config:
     tuned: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        check_int("Table1Config", "episodes", self.episodes, 1)
+        check_int("Table1Config", "seed", self.seed, 0)
         for planner in self.planners:
             check_choice("Table1Config", "planners", planner, PLANNERS)
         check_choice("Table1Config", "force_model", self.force_model, FORCE_MODELS)

@@ -74,6 +74,9 @@ class TuneConfig:
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise ValueError(f"{name} = {v!r}: must be an integer >= 1")
+        from dwenv.policy import make_policy
+
+        make_policy(self.policy, rule=self.planner_rule, load=False)  # a bad name, now
         for key, rng in self.search_space().items():
             if not (isinstance(rng, list) and rng):
                 raise ValueError(f"space[{key!r}] = {rng!r}: must be [low, high] or a list "
