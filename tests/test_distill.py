@@ -189,6 +189,8 @@ def test_bad_arguments_are_named(tmp_path, capsys):
         DistillArgs(activation="gelu")
     with pytest.raises(ValueError, match="DistillArgs.iterations = 0"):
         DistillArgs(iterations=0)
+    with pytest.raises(ValueError, match=r"DistillArgs.teacher: policy = 'nope': must be one"):
+        DistillArgs(teacher="nope")  # before any folder is made or episode flown
     with pytest.raises(ValueError, match=r"unknown TrainArgs field\(s\) \['magic'\]"):
         DistillArgs(student={"magic": 1}).train_args()
     config = tmp_path / "job.json"

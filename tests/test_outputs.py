@@ -81,3 +81,17 @@ def test_negative_seeds_are_refused_by_name(flag, capsys):
         main(argv)
     assert exc.value.code == 2
     assert f"argument {flag}: '-1': must be an integer >= 0" in capsys.readouterr().err
+
+
+def test_a_training_run_that_fails_before_writing_leaves_no_folder(tmp_path, monkeypatch):
+    pytest.importorskip("stable_baselines3")
+    import dwenv.training as training
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the env could not be built")
+
+    monkeypatch.setattr(training, "DownwashVecEnv", broken)  # fails after --out is made
+    out = tmp_path / "runs" / "x"
+    with pytest.raises(RuntimeError, match="could not be built"):
+        training.main(["--out", str(out), "--total-steps", "64"])
+    assert not (tmp_path / "runs").exists()

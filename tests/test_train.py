@@ -121,7 +121,10 @@ def test_bad_training_settings_name_the_value_and_range(capsys):
     ppo = _ppo_module()
     for argv, text in ((["--gamma", "1.5"], "TrainArgs.gamma = 1.5: must be in (0, 1]"),
                        (["--n-envs", "0"], "TrainArgs.n_envs = 0: must be an integer >= 1"),
-                       (["--clip-range", "0"], "TrainArgs.clip_range = 0.0: must be in (0, 1]")):
+                       (["--clip-range", "0"], "TrainArgs.clip_range = 0.0: must be in (0, 1]"),
+                       (["--net-arch", "[64,x]"], "argument --net-arch: invalid JSON value"),
+                       (["--init-from", "/nonexistent.zip"],
+                        "TrainArgs.init_from: model = '/nonexistent.zip': no such file")):
         with pytest.raises(SystemExit) as exc:
             ppo.parse_args(argv)
         assert exc.value.code == 2 and text in capsys.readouterr().err

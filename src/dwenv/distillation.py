@@ -148,6 +148,12 @@ class DistillArgs:
                 raise ValueError(f"{own}.{name} = {value!r}: must be a number > 0")
         if not self.learning_rate > 0:
             raise ValueError(f"{own}.learning_rate = {self.learning_rate!r}: must be > 0")
+        from dwenv.policy import make_policy
+
+        try:  # a bad teacher, before any folder or episode
+            make_policy(self.teacher, rule=self.teacher_rule, load=False)
+        except ValueError as exc:
+            raise ValueError(f"{own}.teacher: {exc}") from None
         if not isinstance(self.prior_rows, list) or not all(
                 isinstance(p, str) and p for p in self.prior_rows):
             raise ValueError(f"{own}.prior_rows = {self.prior_rows!r}: must be a list of "
@@ -195,6 +201,7 @@ class DistillArgs:
 
 
 def parse_args(argv=None, prog: str | None = None) -> DistillArgs:
+    from dwenv.overrides import json_value
     from dwenv.training import _field_docs
 
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
@@ -207,7 +214,7 @@ def parse_args(argv=None, prog: str | None = None) -> DistillArgs:
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
                                 help=doc)
         elif f.type in ("list", "dict", "int | list"):
-            parser.add_argument(flag, type=json.loads, default=None, help=f"{doc} (JSON)")
+            parser.add_argument(flag, type=json_value, default=None, help=f"{doc} (JSON)")
         else:
             kind = {"int": int, "float": float}.get(f.type, str)
             parser.add_argument(flag, type=kind, default=None, help=doc)

@@ -81,6 +81,15 @@ def load_config_file(path: str | Path, flag: str = "--config") -> dict[str, Any]
     return data
 
 
+def json_value(text: str):
+    """An argparse type for a flag that takes JSON (``--net-arch '[64, 64]'``); a bad
+    value reads ``invalid JSON value: '...'``, the type named by this function's name."""
+    return json.loads(text)
+
+
+json_value.__name__ = "JSON"
+
+
 def merge(base: dict, extra: dict) -> dict:
     """``extra`` over ``base``, nested dicts merged key by key."""
     out = dict(base)

@@ -39,9 +39,10 @@ from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from dwenv.config import EnvConfig  # noqa: E402
 from dwenv.evaluation import evaluate  # noqa: E402
 from dwenv.learned import SB3Policy  # noqa: E402
-from dwenv.outputs import prepare_output  # noqa: E402
+from dwenv.outputs import prepare_output, remove_created  # noqa: E402
 from dwenv.overrides import (  # noqa: E402
     build_config,  # noqa: E402
+    json_value,
     load_config_file,
     merge,
     parse_sets,
@@ -196,6 +197,18 @@ class TrainArgs:
         check_choice(own, "critic", self.critic, CRITICS)
         check_choice(own, "residual_rule", self.residual_rule, PLANNER_RULES)
         self.residual()  # a bad planner or scale is refused here
+        if self.init_from:
+            self.init_weights()  # a missing model, before any env is built
+
+    def init_weights(self) -> str:
+        """The ``.zip`` that ``init_from`` names: a saved model's path, or a committed
+        model's name (``distilled_sets``)."""
+        from dwenv.models import resolve
+
+        try:
+            return str(resolve(self.init_from))
+        except ValueError as exc:
+            raise ValueError(f"TrainArgs.init_from: {exc}") from None
 
     def env_config(self, training: bool = False) -> EnvConfig:
         """The evaluation config; ``training=True`` applies ``terminate_on_collision``
@@ -256,7 +269,7 @@ def parse_args(argv=None, prog: str | None = None) -> TrainArgs:
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
                                 help=docs.get(f.name))
         elif f.name in ("reward", "net_arch", "scenario_params", "curriculum"):
-            parser.add_argument(flag, type=json.loads, default=None,
+            parser.add_argument(flag, type=json_value, default=None,
                                 help=(docs.get(f.name) or "") + " (JSON)")
         else:
             kind = {"int": int, "float": float, "str": str}[str(f.type)]
@@ -532,9 +545,17 @@ def main(argv=None, prog: str | None = None) -> int:
     args = parse_args(argv, prog=prog)
     out = Path(args.out)
     try:
-        prepare_output(out)
+        created = prepare_output(out)
     except ValueError as exc:  # an --out it cannot write: before the env is built
         raise SystemExit(f"train: {exc}") from None
+    try:
+        return _train(args, out)
+    except BaseException:
+        remove_created(created)  # a run that failed before writing leaves no folder
+        raise
+
+
+def _train(args: TrainArgs, out: Path) -> int:
     config = args.env_config()
     venv = DownwashVecEnv(args.env_config(training=True), n_envs=args.n_envs,
                           residual=args.residual(), critic=args.critic == "central",
@@ -556,7 +577,7 @@ def main(argv=None, prog: str | None = None) -> int:
         kwargs = {"net_arch": list(args.net_arch), "log_std_init": args.log_std_init, **extra}
         if args.init_from:
             try:
-                kwargs = init_architecture(args.init_from, kwargs,
+                kwargs = init_architecture(args.init_weights(), kwargs,
                                            venv.observation_space.shape, args.critic)
             except ValueError as exc:  # the model does not fit this run: say why
                 raise SystemExit(f"train: {exc}") from exc
@@ -572,7 +593,7 @@ def main(argv=None, prog: str | None = None) -> int:
                     verbose=0)
         if args.init_from:
             # weights only: the step count, optimiser settings and schedule are this run's
-            model.set_parameters(args.init_from, exact_match=True, device="cpu")
+            model.set_parameters(args.init_weights(), exact_match=True, device="cpu")
             print(f"initial weights from {args.init_from}")
     stages = args.stages()
     if stages:
