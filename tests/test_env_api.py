@@ -199,3 +199,18 @@ def test_readme_loop_is_reproducible():
     assert a == b
     for k in obs_a:
         np.testing.assert_array_equal(obs_a[k], obs_b[k])
+
+
+def test_explicit_starts_or_goals_that_touch_are_warned_of():
+    import warnings
+
+    with pytest.warns(UserWarning, match=r"EnvConfig.goal\[0\] = \[1.0, 0.0, 1.0\] and goal\[1\] "
+                                         r"= \[1.2, 0.0, 1.0\] touch \(closer than 2 r_uav = 0.3 "
+                                         r"m sideways .*\): both cannot be reached"):
+        dwenv.EnvConfig(start=[[0, 0, 1], [0, 1, 1]], goal=[[1, 0, 1], [1.2, 0, 1]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # 0.3 m sideways, or stacked 0.3 m: no contact
+        dwenv.EnvConfig(start=[[0, 0, 1], [0.3, 0, 1]], goal=[[0, 0, 2], [0, 0, 2.3]])
+    cfg = dwenv.EnvConfig(start=[[0, 0, 1], [0, 1, 1]], goal=[[1, 0, 1], [1, 1, 1]])
+    assert cfg.start == ((0.0, 0.0, 1.0), (0.0, 1.0, 1.0))  # plain floats, a readable repr
+    assert type(cfg.start[0][0]) is float

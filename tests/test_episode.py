@@ -19,8 +19,10 @@ def still(env):
 
 
 def test_planted_collision_is_detected_and_ends_the_episode():
-    e = dwenv.parallel_env(start=[[0, 0, 1], [0.2, 0, 1.01], [3, 3, 1]],
-                           goal=[[1, 0, 1], [1, 1, 1], [3, 3, 1]])
+    with pytest.warns(UserWarning, match=r"EnvConfig.start\[0\] = \[0.0, 0.0, 1.0\] and "
+                                         r"start\[1\] = \[0.2, 0.0, 1.01\] touch"):
+        e = dwenv.parallel_env(start=[[0, 0, 1], [0.2, 0, 1.01], [3, 3, 1]],
+                               goal=[[1, 0, 1], [1, 1, 1], [3, 3, 1]])
     e.reset(seed=0)
     obs, rew, term, trunc, info = e.step(still(e))
     assert info["uav_0"]["collided"] and info["uav_0"]["collided_with"] == ["uav_1"]

@@ -101,8 +101,10 @@ def test_acceleration_to_action_inverts_the_command():
 def test_frames_are_readable_sized_and_marked(monkeypatch):
     from dwenv.rendering.viewer import Frame, Viewer
 
-    env = dwenv.parallel_env(start=[[0, 0, 1.0], [0.1, 0, 1.0]], goal=[[0, 0, 1.0], [2, 0, 1.0]],
-                             render_mode="rgb_array", max_time=0.5)
+    with pytest.warns(UserWarning, match=r"touch .*: they collide in the first step"):
+        env = dwenv.parallel_env(start=[[0, 0, 1.0], [0.1, 0, 1.0]],
+                                 goal=[[0, 0, 1.0], [2, 0, 1.0]], render_mode="rgb_array",
+                                 max_time=0.5)  # a planted collision, to draw its marks
     env.reset(seed=0)
     img = env.render()
     assert img.shape == (720, 1280, 3)  # 1280 x 720 by default

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, Literal
 
@@ -187,7 +188,7 @@ class EnvConfig:
             # nested tuples: hashable and comparable, unlike arrays
             for name in ("start", "goal"):
                 arr = np.asarray(getattr(self, name), dtype=np.float64)
-                value = tuple(map(tuple, arr)) if arr.ndim == 2 else arr.tolist()
+                value = tuple(map(tuple, arr.tolist())) if arr.ndim == 2 else arr.tolist()
                 object.__setattr__(self, name, value)
         if self.scenario == "explicit" and self.start is None:
             raise ValueError(f"{own}.scenario = 'explicit' needs start and goal arrays")
@@ -215,6 +216,31 @@ class EnvConfig:
             check_attitude_step(self.quad, self.dt, self.substeps, owner=own)
         # Build the scenario once so that bad scenario parameters fail here.
         object.__setattr__(self, "_scenario", self._build_scenario())
+        if self.start is not None:
+            self._check_no_contact()
+
+    def _check_no_contact(self) -> None:
+        """Explicit starts, and goals, whose bodies touch are warned of (a UserWarning):
+        two UAVs in contact at the start collide in the first step (a test may plant a
+        collision so), and two goals in contact cannot both be reached (contact: within
+        ``2 r_uav`` sideways and ``body_height`` vertically)."""
+        r2 = (2.0 * self.downwash_params.r_uav) ** 2
+        for name in ("start", "goal"):
+            p = np.asarray(getattr(self, name))
+            d = p[:, None, :] - p[None, :, :]
+            touch = (d[..., 0] ** 2 + d[..., 1] ** 2 < r2) & (
+                np.abs(d[..., 2]) < self.body_height)
+            i, j = np.nonzero(np.triu(touch, 1))
+            if i.size:
+                a, b = int(i[0]), int(j[0])
+                what = ("they collide in the first step" if name == "start" else
+                        "both cannot be reached without a collision")
+                warnings.warn(
+                    f"EnvConfig.{name}[{a}] = {p[a].tolist()} and {name}[{b}] = "
+                    f"{p[b].tolist()} touch (closer than 2 r_uav = "
+                    f"{2 * self.downwash_params.r_uav:g} m sideways and body_height = "
+                    f"{self.body_height:g} m vertically): {what}"
+                    + (f" ({i.size} such pairs)" if i.size > 1 else ""), stacklevel=3)
 
     def _fill_vehicle_defaults(self) -> None:
         """Size the physics for the vehicle: derive what is not given, check what is.
