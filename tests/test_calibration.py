@@ -167,28 +167,24 @@ def test_a_data_set_is_refused_by_name_when_it_cannot_be_read(tmp_path):
         load_flight_data(good)  # its types are not the Neural-Swarm ones
     with pytest.raises(ValueError, match=r"type 'cf': vehicle = 'blimp': must be"):
         load_flight_data(good, types={"big": "paper", "cf": "blimp"})
-    lines = good.read_text().splitlines()
-    (tmp_path / "cut.csv").write_text("\n".join([lines[1].replace(",fc_p90", "")]
-                                                + lines[2:]) + "\n")
-    with pytest.raises(ValueError, match=r"no column\(s\) \['fc_p90'\]"):
-        load_flight_data(tmp_path / "cut.csv", types={"big": "paper", "cf": "crazyflie"})
-    bad = lines[:2] + [lines[2].replace("centreline", "diagonal", 1)] + lines[3:]
-    (tmp_path / "bad.csv").write_text("\n".join(bad) + "\n")
-    with pytest.raises(ValueError, match=r"row 1: profile = 'diagonal'"):
-        load_flight_data(tmp_path / "bad.csv", types={"big": "paper", "cf": "crazyflie"})
-    fields = lines[2].split(",")
-    fields[8] = "nan"  # fc_mean
-    (tmp_path / "nan.csv").write_text("\n".join(lines[:2] + [",".join(fields)]) + "\n")
-    with pytest.raises(ValueError, match=r"row 1: fc_mean = nan: must be finite"):
-        load_flight_data(tmp_path / "nan.csv", types={"big": "paper", "cf": "crazyflie"})
-    (tmp_path / "short.csv").write_text("\n".join(lines[:2] + ["centreline"]) + "\n")
-    with pytest.raises(ValueError, match=r"row 1: dz_lo = None: must be a number"):
-        load_flight_data(tmp_path / "short.csv", types={"big": "paper", "cf": "crazyflie"})
-    fields = lines[2].split(",")
-    fields[1] = ""  # upper_type
-    (tmp_path / "blank.csv").write_text("\n".join(lines[:2] + [",".join(fields)]) + "\n")
-    with pytest.raises(ValueError, match=r"row 1: upper_type = '': must be a name"):
-        load_flight_data(tmp_path / "blank.csv", types={"big": "paper", "cf": "crazyflie"})
+    lines = good.read_text().splitlines()  # a comment, the header, then rows
+
+    def row_with(index, value):  # the first row with one field changed
+        fields = lines[2].split(",")
+        fields[index] = value
+        return ",".join(fields)
+
+    types = {"big": "paper", "cf": "crazyflie"}
+    for rows, message in (
+            ([lines[1].replace(",fc_p90", "")] + lines[2:], r"no column\(s\) \['fc_p90'\]"),
+            (lines[:2] + [row_with(0, "diagonal")], r"row 1: profile = 'diagonal'"),
+            (lines[:2] + [row_with(8, "nan")], r"row 1: fc_mean = nan: must be finite"),
+            (lines[:2] + ["centreline"], r"row 1: dz_lo = None: must be a number"),
+            (lines[:2] + [row_with(1, "")], r"row 1: upper_type = '': must be a name")):
+        path = tmp_path / "bad.csv"
+        path.write_text("\n".join(rows) + "\n")
+        with pytest.raises(ValueError, match=message):
+            load_flight_data(path, types=types)
     with pytest.raises(ValueError, match=r"'.*nope.csv': no such file"):
         load_flight_data(tmp_path / "nope.csv")
 
