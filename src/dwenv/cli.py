@@ -16,17 +16,15 @@ import time
 from pathlib import Path
 
 from dwenv.outputs import prepare_output, remove_created
+from dwenv.validation import check_seed
 
 
 def _seed(text: str) -> int:
-    """An argparse type: a seed is an integer >= 0 (numpy's generators take no other)."""
+    """An argparse type: a seed, as :func:`dwenv.validation.check_seed` takes it."""
     try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 0")
-    return value
+        return check_seed("seed", int(text), optional=False)
+    except ValueError:  # not an integer, or a negative one
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 0") from None
 
 
 def _downwash_fields(args: argparse.Namespace) -> dict:
