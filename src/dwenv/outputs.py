@@ -42,8 +42,9 @@ def prepare_output(path: str | os.PathLike, *, file: bool = False,
     created: list[Path] = []
     try:
         for part in reversed(missing):
-            part.mkdir()
-            created.append(part)
+            if not part.exists():  # "a/.." appears once "a" is made
+                part.mkdir()
+                created.append(part)
         with tempfile.TemporaryFile(dir=folder):
             pass
     except OSError as exc:
