@@ -384,3 +384,4 @@ def test_sweep_plot_without_shapes_draws_success_over_the_swept_setting(tmp_path
     (ax,) = seen["axes"]
     assert [t.get_text() for t in ax.get_xticklabels()] == ["force_model jet",
                                                              "force_model bounded"]
+    assert "force_model" not in ax.get_title()  # what varies is not in the shared title

@@ -133,14 +133,14 @@ def _plot_profile(rows: list[dict], path: Path) -> Path:
     import numpy as np
 
     keys = list(dict.fromkeys(k for r in rows for k in r if k not in _STATS))
-    vary = [k for k in keys if len({str(r.get(k)) for r in rows}) > 1]
-    columns = {k: tuple(str(r.get(k)) for r in rows) for k in vary}
+    varying = [k for k in keys if len({str(r.get(k)) for r in rows}) > 1]
+    shared = "; ".join(f"{k} {rows[0].get(k)}" for k in keys if k not in varying)
+    columns = {k: tuple(str(r.get(k)) for r in rows) for k in varying}
     # one setting under two names (downwash_params.force_model and force_model): the shorter
-    vary = [k for k in vary if not any(columns[o] == columns[k] and (len(o), o) < (len(k), k)
-                                       for o in vary)]
+    vary = [k for k in varying if not any(columns[o] == columns[k] and (len(o), o) < (len(k), k)
+                                          for o in varying)]
     numeric = [k for k in vary if all(_number(r.get(k)) for r in rows)]
     x_key = max(numeric, key=lambda k: len({r[k] for r in rows}), default=None)
-    shared = "; ".join(f"{k} {rows[0].get(k)}" for k in keys if k not in vary)
     fig, ax = plt.subplots(figsize=(7.2, 4.6))
     if x_key is not None:
         others = [k for k in vary if k != x_key]
