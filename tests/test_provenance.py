@@ -107,3 +107,21 @@ def test_reward_fn_shape_and_start_below_ground_are_refused():
                     reward_fn=lambda c, p, s, a, e: np.zeros(1))
     with pytest.raises(ValueError, match=r"start\[1\] = \[0.0, 0.0, -0.5\]: z must be >= 0"):
         EnvConfig(start=[[0, 0, 1], [0, 0, -0.5]], goal=[[1, 0, 1], [1, 0, 1]])
+
+
+def test_dwenv_models_lists_every_committed_model_with_its_layers(capsys):
+    from dwenv.models import available, catalogue
+
+    entries = {e["name"]: e for e in catalogue()}
+    assert sorted(entries) == available()
+    a = entries["distilled_sets_shield_comp_yield_lead_brake"]  # model (a)
+    assert a["weights"] == "distilled_sets" and a["layers"] == [
+        "handover", "shield", "compensation", "goal_yield", "braking"]
+    assert entries["residual_orca_jet_fade"]["layers"] == ["residual on orca_jet"]
+    assert entries["ppo_paper4"]["action_repeat"] == 5 and entries["ppo_paper4"]["layers"] == []
+    assert 0 < a["size_mb"] < 5  # the limit on a committed model
+    assert main(["models", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == list(entries.values())
+    assert main(["models"]) == 0
+    out = capsys.readouterr().out
+    assert "| distilled_sets_shield_comp_yield_lead_brake | distilled_sets | 1.19 |" in out

@@ -497,6 +497,26 @@ def cmd_distill(args: argparse.Namespace) -> int:
     return distill_main(args.distill_args, prog="dwenv distill")
 
 
+def cmd_models(args: argparse.Namespace) -> int:
+    import json
+
+    from dwenv.models import MODELS_DIR, catalogue
+
+    entries = catalogue()
+    if args.json:
+        print(json.dumps(entries, indent=1))
+        return 0
+    print("| model (ppo:NAME) | weights | MB | layers over the network | neighbours | acts every |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for e in entries:
+        weights = "own" if e["weights"] == e["name"] else e["weights"]
+        print(f"| {e['name']} | {weights} | {e['size_mb']:.2f} | "
+              f"{', '.join(e['layers']) or '-'} | {e['n_neighbors'] or '-'} | "
+              f"{e['action_repeat']} step(s) |")
+    print(f"their figures, commands and learning curves: {MODELS_DIR / 'README.md'}")
+    return 0
+
+
 def cmd_flocking_factors(args: argparse.Namespace) -> int:
     from dwenv.experiments import flocking_factors as ff
 
@@ -689,6 +709,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("distill_args", nargs=argparse.REMAINDER,
                    help="the distillation job's arguments")
     p.set_defaults(func=cmd_distill)
+
+    p = sub.add_parser("models", help="list the committed models (ppo:NAME), their weights "
+                                      "and the layers over them")
+    p.add_argument("--json", action="store_true", help="as JSON")
+    p.set_defaults(func=cmd_models)
 
     p = sub.add_parser("flocking-factors", help="why flocking fails Table 1: one row per "
                                                 "choice that differs from a prototype")

@@ -86,3 +86,26 @@ def describe(model: str | Path) -> Path:
     if name is not None:
         return MODELS_DIR / f"{name}.json"
     return resolve(model).with_suffix(".json")
+
+
+# the layers a committed model's json may put over its network, in the order they act
+LAYERS = ("residual_base", "handover", "shield", "compensation", "goal_yield", "braking")
+
+
+def catalogue() -> list[dict]:
+    """One entry per committed model (``dwenv models``): its name, the model whose
+    ``.zip`` it flies and that file's size, the layers its json puts over the network
+    (``residual_base`` names the planner a residual corrects), the neighbours it
+    observes and the control steps it holds each action for."""
+    out = []
+    for name in available():
+        args = json.loads((MODELS_DIR / f"{name}.json").read_text()) if (
+            MODELS_DIR / f"{name}.json").is_file() else {}
+        weights = _weights_of(name)
+        layers = [k if k != "residual_base" else f"residual on {args[k]}"
+                  for k in LAYERS if args.get(k)]
+        out.append({"name": name, "weights": weights,
+                    "size_mb": round((MODELS_DIR / f"{weights}.zip").stat().st_size / 1e6, 2),
+                    "layers": layers, "n_neighbors": args.get("n_neighbors"),
+                    "action_repeat": args.get("action_repeat", 1)})
+    return out
