@@ -42,19 +42,23 @@ def model_files(policy: str) -> dict[str, Path] | None:
     return files
 
 
-def model_digest(policy: str) -> str | None:
-    """SHA-256 (hex) of the files :func:`model_files` names, by their contents and roles
-    (weights, training arguments), not their names: one model copied under another name
-    has one digest. ``None`` for a planner."""
-    files = model_files(policy)
-    if files is None:
-        return None
+def _digest(contents: dict[str, bytes]) -> str:
+    """SHA-256 (hex) of a model's files by their contents and roles (weights, training
+    arguments), not their names: one model copied under another name has one digest."""
     h = hashlib.sha256()
-    for name in sorted(files, key=lambda n: not n.endswith(".zip")):  # weights first
-        data = files[name].read_bytes()
+    for name in sorted(contents, key=lambda n: not n.endswith(".zip")):  # weights first
+        data = contents[name]
         h.update(f"{'weights' if name.endswith('.zip') else 'args'}\0{len(data)}\0".encode())
         h.update(data)
     return h.hexdigest()
+
+
+def model_digest(policy: str) -> str | None:
+    """The digest of the files :func:`model_files` names; ``None`` for a planner."""
+    files = model_files(policy)
+    if files is None:
+        return None
+    return _digest({name: path.read_bytes() for name, path in files.items()})
 
 
 def is_committed(policy: str) -> bool:
@@ -69,10 +73,10 @@ def payload(policy: str) -> dict | None:
     files' bytes and their digest. ``None`` for planners and committed models."""
     if not policy.startswith("ppo:") or is_committed(policy):
         return None
-    files = model_files(policy)
-    zip_name = next(n for n in files if n.endswith(".zip"))
-    return {"digest": model_digest(policy), "zip": zip_name,
-            "files": {name: path.read_bytes() for name, path in files.items()}}
+    # read once: the digest is of the very bytes sent, even if the file changes meanwhile
+    contents = {name: path.read_bytes() for name, path in model_files(policy).items()}
+    zip_name = next(n for n in contents if n.endswith(".zip"))
+    return {"digest": _digest(contents), "zip": zip_name, "files": contents}
 
 
 def materialise(model: dict, root: str | os.PathLike | None = None) -> str:
