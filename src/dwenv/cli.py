@@ -237,7 +237,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     print(f"{args.policy} on {config.scenario} ({config.shape}, r_alpha {config.r_alpha}, "
           f"h_alpha {config.h_alpha}), {args.episodes} episodes, seed {args.seed}; downwash "
           f"{config.downwash_params.force_model if config.downwash else 'off'}, vehicle "
-          f"{config.vehicle_profile.name}, planner horizons {args.planner_rule}, arrival "
+          f"{config.vehicles_label}, planner horizons {args.planner_rule}, arrival "
           f"{config.arrival_rule} within {config.arrival_tol} m")
     _print_aggregates(res.aggregates)
     extra = {"policy": args.policy, "episodes": args.episodes, "seed": args.seed,
@@ -266,7 +266,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(f"on {config.scenario} ({config.shape}, r_alpha {config.r_alpha}, h_alpha "
           f"{config.h_alpha}), the same {args.episodes} episodes from seed {args.seed}; downwash "
           f"{config.downwash_params.force_model if config.downwash else 'off'}, vehicle "
-          f"{config.vehicle_profile.name}, planner horizons {args.planner_rule}, arrival "
+          f"{config.vehicles_label}, planner horizons {args.planner_rule}, arrival "
           f"{config.arrival_rule} within {config.arrival_tol} m")
     policies = (args.policy, args.against)
     labels = [labelled(p, q) for p, q in zip(policies, params, strict=True)]

@@ -15,7 +15,7 @@ from typing import Any, Literal
 import numpy as np
 
 from dwenv.physics import DownwashParams, QuadrotorParams, jet_reach
-from dwenv.physics.dynamics import check_attitude_step
+from dwenv.physics.dynamics import check_attitude_step, vehicle_dynamics
 from dwenv.physics.vehicles import VEHICLES, Vehicle, get_vehicle
 from dwenv.scenarios import SCENARIOS, ExplicitScenario, make_scenario
 from dwenv.shapes import Shape
@@ -28,6 +28,9 @@ from dwenv.validation import (
 )
 
 ACTION_TYPES = ("acceleration", "velocity")
+# the fields a mixed fleet takes from each UAV's profile (EnvConfig.fleet)
+_PER_VEHICLE = {"quad": ("tilt_max", "thrust_max_ratio", "att_omega", "att_zeta"),
+                "downwash_params": ("mass", "rotor_radius", "jet_efficiency", "jet_origin")}
 ARRIVAL_RULES = ("simultaneous", "latched")
 NEIGHBOR_METRICS = ("euclidean", "jet")
 RENDER_MODES = (None, "human", "rgb_array")
@@ -103,6 +106,16 @@ class EnvConfig:
         vehicle: The vehicle profile every UAV flies (``"paper"``, ``"crazyflie"``,
             ``"crazyflie_large"``, or a :class:`~dwenv.physics.vehicles.Vehicle`): its size,
             mass, response and jet constants (docs/MODEL.md, "Vehicle profiles").
+        fleet: A mixed fleet (docs/ENV.md, "Mixed fleets"): one vehicle profile per UAV,
+            as a sequence of ``n_uavs`` names or :class:`~dwenv.physics.vehicles.Vehicle`
+            objects, or as ``{name: count}`` (counts summing to ``n_uavs``, UAVs in the
+            order given). Each UAV flies its own profile's size, mass, tilt limit,
+            thrust-to-weight ratio, attitude response and jet constants, and two bodies
+            touch within ``r_i + r_j``. ``vehicle`` must be one of the fleet's profiles: it
+            is the reference that sizes what the fleet shares (the jet column, the
+            planners' horizon ``response_time``, ``downwash_params``' model constants).
+            Stored as a tuple, one entry per UAV. ``None`` (default): every UAV flies
+            ``vehicle``.
         downwash: Fly with the downwash model (``False``: no downwash at all).
         downwash_params: The downwash model (or a dict of its fields). ``None`` (default):
             ``DownwashParams.for_vehicle(vehicle)``, the measured ``"jet"`` model sized for
@@ -153,6 +166,7 @@ class EnvConfig:
     r_alpha: float = 0.45
     h_alpha: float = 1.2
     vehicle: str | Vehicle = "paper"
+    fleet: Any = None
     downwash: bool = True
     downwash_params: DownwashParams | None = None
     quad: QuadrotorParams | None = None
@@ -216,15 +230,74 @@ class EnvConfig:
             check_attitude_step(self.quad, self.dt, self.substeps, owner=own)
         # Build the scenario once so that bad scenario parameters fail here.
         object.__setattr__(self, "_scenario", self._build_scenario())
+        self._check_fleet()
         if self.start is not None:
             self._check_no_contact()
+
+    def _check_fleet(self) -> None:
+        """Normalise ``fleet`` to one profile per UAV and check it against the scenario,
+        the reference ``vehicle`` and the per-vehicle fields of ``quad`` and
+        ``downwash_params`` (which a fleet takes from each profile, so one set here
+        would not be flown)."""
+        own = "EnvConfig"
+        if self.fleet is None:
+            return
+        n = self.n_uavs
+        fleet = self.fleet
+        if isinstance(fleet, dict):
+            for name, count in fleet.items():
+                if not (isinstance(count, (int, np.integer)) and not isinstance(count, bool)
+                        and count >= 0):
+                    raise ValueError(f"{own}.fleet[{name!r}] = {count!r}: must be an integer "
+                                     ">= 0 (a count of UAVs)")
+            total = sum(int(c) for c in fleet.values())
+            if total != n:
+                raise ValueError(f"{own}.fleet = {fleet!r} counts {total} UAVs: the scenario "
+                                 f"has {n}")
+            fleet = [name for name, count in fleet.items() for _ in range(int(count))]
+        elif isinstance(fleet, (str, Vehicle)) or not hasattr(fleet, "__len__"):
+            raise ValueError(f"{own}.fleet = {fleet!r}: must be one vehicle profile per UAV "
+                             "(a list of names or Vehicles) or {name: count}")
+        elif len(fleet) != n:
+            raise ValueError(f"{own}.fleet has {len(fleet)} entries: the scenario has {n} "
+                             "UAVs (one profile per UAV)")
+        fleet = tuple(fleet)
+        for k, v in enumerate(fleet):
+            if not isinstance(v, Vehicle) and v not in VEHICLES:
+                raise ValueError(f"{own}.fleet[{k}] = {v!r}: must be a Vehicle or one of "
+                                 f"{tuple(VEHICLES)}")
+        object.__setattr__(self, "fleet", fleet)
+        ref = get_vehicle(self.vehicle)
+        profiles = dict.fromkeys(get_vehicle(v) for v in fleet)
+        if ref not in profiles:
+            names = tuple(p.name for p in profiles)
+            raise ValueError(f"{own}.vehicle = {ref.name!r} is not in the fleet {names}: set "
+                             "vehicle to one of them (the reference that sizes what the "
+                             "fleet shares, e.g. its largest)")
+        derived = {"quad": QuadrotorParams.for_vehicle(ref),
+                   "downwash_params": DownwashParams.for_vehicle(ref)}
+        for name, fields_ in _PER_VEHICLE.items():
+            given, default = getattr(self, name), derived[name]
+            for f in fields_:
+                if getattr(given, f) != getattr(default, f):
+                    raise ValueError(
+                        f"{own}.{name}.{f} = {getattr(given, f)!r}: a mixed fleet flies each "
+                        "vehicle's own; give the fleet Vehicle profiles that carry it "
+                        "(dataclasses.replace(get_vehicle(name), ...))")
+        if self.quad.dynamics == "quadrotor":
+            for v in profiles:
+                check_attitude_step(vehicle_dynamics(self.quad, v), self.dt, self.substeps,
+                                    owner=f"{own} (fleet vehicle {v.name!r})")
 
     def _check_no_contact(self) -> None:
         """Explicit starts, and goals, whose bodies touch are warned of (a UserWarning):
         two UAVs in contact at the start collide in the first step (a test may plant a
         collision so), and two goals in contact cannot both be reached (contact: within
-        ``2 r_uav`` sideways and ``body_height`` vertically)."""
-        r2 = (2.0 * self.downwash_params.r_uav) ** 2
+        ``2 r_uav``, in a mixed fleet ``r_i + r_j``, sideways and ``body_height``
+        vertically)."""
+        r = self.body_radii
+        r2 = ((2.0 * self.downwash_params.r_uav) ** 2 if r is None
+              else (r[:, None] + r[None, :]) ** 2)
         for name in ("start", "goal"):
             p = np.asarray(getattr(self, name))
             d = p[:, None, :] - p[None, :, :]
@@ -235,10 +308,11 @@ class EnvConfig:
                 a, b = int(i[0]), int(j[0])
                 what = ("they collide in the first step" if name == "start" else
                         "both cannot be reached without a collision")
+                reach = (f"2 r_uav = {2 * self.downwash_params.r_uav:g}" if r is None
+                         else f"r_{a} + r_{b} = {r[a] + r[b]:g}")
                 warnings.warn(
                     f"EnvConfig.{name}[{a}] = {p[a].tolist()} and {name}[{b}] = "
-                    f"{p[b].tolist()} touch (closer than 2 r_uav = "
-                    f"{2 * self.downwash_params.r_uav:g} m sideways and body_height = "
+                    f"{p[b].tolist()} touch (closer than {reach} m sideways and body_height = "
                     f"{self.body_height:g} m vertically): {what}"
                     + (f" ({i.size} such pairs)" if i.size > 1 else ""), stacklevel=3)
 
@@ -281,8 +355,32 @@ class EnvConfig:
 
     @property
     def vehicle_profile(self) -> Vehicle:
-        """The :class:`Vehicle` this config flies."""
+        """The :class:`Vehicle` this config flies (a mixed fleet's reference)."""
         return get_vehicle(self.vehicle)
+
+    @property
+    def vehicles_label(self) -> str:
+        """What the UAVs fly, for a summary line: the vehicle's name, or a mixed fleet's
+        counts per profile in the order they first appear, with its reference:
+        ``"10 x crazyflie_large + 10 x crazyflie (reference crazyflie_large)"``."""
+        if self.fleet is None:
+            return self.vehicle_profile.name
+        counts: dict[str, int] = {}
+        for v in self.fleet:
+            name = get_vehicle(v).name
+            counts[name] = counts.get(name, 0) + 1
+        parts = " + ".join(f"{c} x {name}" for name, c in counts.items())
+        return f"{parts} (reference {self.vehicle_profile.name})"
+
+    @functools.cached_property
+    def body_radii(self) -> np.ndarray | None:
+        """``(N,)`` body radius ``r_uav`` of each UAV of a mixed fleet (read-only), m;
+        ``None`` for a homogeneous one (every UAV ``downwash_params.r_uav``)."""
+        if self.fleet is None:
+            return None
+        radii = np.array([get_vehicle(v).r_uav for v in self.fleet], dtype=np.float64)
+        radii.setflags(write=False)
+        return radii
 
     def _build_scenario(self):
         if self.scenario == "explicit":

@@ -60,7 +60,7 @@ def initial_state(config: EnvConfig, samples: list[ScenarioSample]) -> EnvState:
         uav=uav, start=start, goal=goal, hovering=hovering, t=np.zeros(b),
         steps=np.zeros(b, dtype=np.int64), thrust=np.full((b, n), config.quad.g),
         dw_lin=np.zeros((b, n, 3)),
-        jet_params=config.downwash_params,
+        jet_params=config.downwash_params, fleet=config.fleet,
         dist=dist, arrived=at_goal, arrival_time=np.where(at_goal, 0.0, np.nan),
         collided=np.zeros((b, n), dtype=bool), done=np.zeros(b, dtype=bool),
         success=np.zeros(b, dtype=bool), transition_time=np.full(b, np.nan), stats=stats,
@@ -116,8 +116,9 @@ def _command(config: EnvConfig, uav: UAVState, action) -> tuple[np.ndarray, np.n
 
 
 def _collisions(config: EnvConfig, pos: np.ndarray) -> np.ndarray:
-    """Body-body contacts (discs of radius r_uav, height body_height) as ``(P, 3)`` pairs
-    ``(b, i, j)``, ``i < j``, in (b, i, j) order; through the grid from ``GRID_FROM`` UAVs."""
+    """Body-body contacts (discs of radius r_uav, each its own in a mixed fleet, height
+    body_height) as ``(P, 3)`` pairs ``(b, i, j)``, ``i < j``, in (b, i, j) order; through
+    the grid from ``GRID_FROM`` UAVs."""
     return _proximity(config, pos, closest_range=np.zeros(pos.shape[0]))[0]
 
 
@@ -130,17 +131,19 @@ def _proximity(config: EnvConfig, pos: np.ndarray, closest_range=None, live=None
     one grid (:func:`~dwenv.core.neighbors.proximity`), or, given a ``memo`` and a finite
     ``closest_range``, from its pair lists kept across steps (the same arrays)."""
     r = config.downwash_params.r_uav
+    radii = config.body_radii  # None: every UAV r
     b, n = pos.shape[:2]
     if n >= GRID_FROM:
         if memo is not None and closest_range is not None and math.isfinite(
                 closest_range.max()):
             return memo.proximity(pos, 2 * r, config.body_height, config.interaction,
-                                  closest_range, live)
+                                  closest_range, live, radii)
         return proximity(pos, 2 * r, config.body_height, config.interaction, closest_range,
-                         live)
+                         live, radii)
     rel = pos[:, None] - pos[:, :, None]  # [b, i, j] = p_j - p_i
     horiz2 = rel[..., 0] ** 2 + rel[..., 1] ** 2
-    contact = (horiz2 < (2 * r) ** 2) & (np.abs(rel[..., 2]) < config.body_height)
+    reach2 = (2 * r) ** 2 if radii is None else (radii[:, None] + radii[None, :]) ** 2
+    contact = (horiz2 < reach2) & (np.abs(rel[..., 2]) < config.body_height)
     iu, ju = np.triu_indices(n, k=1)
     bb, pp = np.nonzero(contact[:, iu, ju])
     pairs = np.stack([bb, iu[pp], ju[pp]], axis=-1).astype(np.int64)
@@ -199,7 +202,7 @@ def control_step(config: EnvConfig, state: EnvState, action: np.ndarray,
     live = ~state.done  # (B,)
     action, cmd = _command(config, state.uav, action)
     uav, info = physics_step(state.uav, cmd, config.dt, config.quad, config.active_downwash,
-                             substeps=config.substeps)
+                             substeps=config.substeps, vehicles=config.fleet)
     t = state.t + np.where(live, config.dt, 0.0)
     steps = state.steps + live
     lv = live[:, None]

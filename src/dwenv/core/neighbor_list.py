@@ -28,8 +28,15 @@ import math
 import numba
 import numpy as np
 
-from dwenv.core.neighbors import _build_cells, offer_nearer, slot_validity, sq_dist
+from dwenv.core.neighbors import (
+    _build_cells,
+    contact_args,
+    offer_nearer,
+    slot_validity,
+    sq_dist,
+)
 from dwenv.physics._sort import sort_head
+from dwenv.physics.downwash import pair_hit_r2
 from dwenv.shapes import penetration_of
 
 # the skins, as fractions of the range a list must cover (benchmarks/bench_physics.py,
@@ -273,7 +280,7 @@ def _build_pairs(pos_b, radius, start, partner):
 
 
 @numba.njit(cache=True)
-def _proximity_listed(pos, live, contact_r2, body_height, base, want, sphere, r_alpha,
+def _proximity_listed(pos, live, contact_r2, radii, body_height, base, want, sphere, r_alpha,
                       half_height, pen_reach, skin, ref, radius, start, partner, out,
                       closest, depth):
     """:func:`~dwenv.core.neighbors._proximity_kernel` through pair lists kept across
@@ -318,7 +325,7 @@ def _proximity_listed(pos, live, contact_r2, body_height, base, want, sphere, r_
                 d2 = horiz2 + ez * ez
                 if d2 < best:
                     best = d2
-                if horiz2 < contact_r2 and abs(ez) < body_height:
+                if horiz2 < pair_hit_r2(radii, i, j, contact_r2) and abs(ez) < body_height:
                     if total < out.shape[0]:
                         out[total, 0] = b
                         out[total, 1] = i
@@ -430,7 +437,7 @@ class NeighborMemo:
         return idx, valid
 
     def proximity(self, pos: np.ndarray, contact_radius: float, body_height: float, shape,
-                  closest_range, live=None):
+                  closest_range, live=None, radii=None):
         """As :func:`dwenv.core.neighbors.proximity`, the same arrays bit for bit, for a
         finite ``closest_range`` (``(B,)``)."""
         pos = np.ascontiguousarray(pos, dtype=np.float64)
@@ -439,6 +446,7 @@ class NeighborMemo:
         if want.shape != (b,) or not math.isfinite(want.max()):
             raise ValueError(f"closest_range {want!r}: expected {b} finite distances")
         live = np.ones(b, dtype=bool) if live is None else np.asarray(live, dtype=bool)
+        contact_radius, radii = contact_args(contact_radius, radii)
         reach = math.hypot(contact_radius, body_height) * (1.0 + 1e-9)
         pen_reach = shape.r_alpha if shape.kind == "sphere" else math.hypot(
             shape.r_alpha, shape.half_height)
@@ -449,7 +457,7 @@ class NeighborMemo:
         out = np.empty((4 * b * n, 3), dtype=np.int64)
         while True:
             total, rebuilt, room = _proximity_listed(
-                pos, live, contact_radius**2, float(body_height), max(reach, pen_reach),
+                pos, live, contact_radius**2, radii, float(body_height), max(reach, pen_reach),
                 want, shape.kind == "sphere", shape.r_alpha, shape.half_height, pen_reach,
                 self.pair_skin, lists.ref, lists.radius, lists.start, lists.items, out, closest,
                 depth)

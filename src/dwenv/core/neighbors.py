@@ -21,6 +21,7 @@ import numba
 import numpy as np
 
 from dwenv.physics._sort import sort_head
+from dwenv.physics.downwash import NO_RADII, pair_hit_r2
 from dwenv.shapes import penetration_of
 
 
@@ -259,13 +260,15 @@ def _typical_spacing(pos_b):
 
 
 @numba.njit(cache=True)
-def _proximity_kernel(pos, live, contact_r2, body_height, reach, closest_range, sphere,
+def _proximity_kernel(pos, live, contact_r2, radii, body_height, reach, closest_range, sphere,
                       r_alpha, half_height, pen_reach, out, closest, depth):
     """Per live episode b of ``pos (B, N, 3)``, in one scan of one grid:
 
     - the body contacts ``(b, i, j)``, ``i < j``: horizontal centre distance squared below
-      ``contact_r2`` and vertical offset below ``body_height`` (every contact is closer
-      than ``reach``), in (b, i, j) order, written to ``out`` while it has room;
+      ``contact_r2`` (a mixed fleet's ``(r_i + r_j)^2``, ``radii`` not empty:
+      :func:`~dwenv.physics.downwash.pair_hit_r2`) and vertical offset below
+      ``body_height`` (every contact is closer than ``reach``), in (b, i, j) order,
+      written to ``out`` while it has room;
     - ``closest[b]``: the smallest squared centre distance of a pair nearer than
       ``closest_range[b]`` (``inf`` where none is; an infinite range asks for the closest
       pair of all);
@@ -317,7 +320,8 @@ def _proximity_kernel(pos, live, contact_r2, body_height, reach, closest_range, 
                                 best = d2
                             if not first:
                                 continue
-                            if j > i and horiz2 < contact_r2 and abs(ez) < body_height:
+                            if j > i and horiz2 < pair_hit_r2(radii, i, j, contact_r2) \
+                                    and abs(ez) < body_height:
                                 row[m] = j
                                 m += 1
                             if d2 < pen2:
@@ -340,8 +344,18 @@ def _proximity_kernel(pos, live, contact_r2, body_height, reach, closest_range, 
     return total
 
 
+def contact_args(contact_radius: float, radii) -> tuple[float, np.ndarray]:
+    """``(contact_radius, radii)`` for the contact kernels: as given with no radii (every
+    pair touches within ``contact_radius``), or, given ``radii (N,)`` (a mixed fleet, a
+    pair touching within ``r_i + r_j``), the largest such sum and the radii."""
+    if radii is None:
+        return float(contact_radius), NO_RADII
+    radii = np.ascontiguousarray(radii, dtype=np.float64)
+    return 2.0 * float(radii.max(initial=0.0)), radii
+
+
 def proximity(pos: np.ndarray, contact_radius: float, body_height: float, shape,
-              closest_range=None, live=None):
+              closest_range=None, live=None, radii=None):
     """Body contacts, closest pairs and shape depths of every episode of ``pos (B, N, 3)``,
     through the grid, in one scan (:func:`_proximity_kernel`).
 
@@ -353,6 +367,9 @@ def proximity(pos: np.ndarray, contact_radius: float, body_height: float, shape,
         closest_range: ``(B,)``: the closest pair is wanted only where nearer than this
             (``None``: everywhere).
         live: ``(B,)`` bool, the episodes to search (``None``: all).
+        radii: ``(N,)`` body radii of a mixed fleet: a pair touches within ``r_i + r_j``
+            (``contact_radius`` is then not read); ``None``: every pair within
+            ``contact_radius``.
 
     Returns:
         ``(contacts (P, 3), closest (B,), depth (B, N))``: contacts ``(b, i, j)``, ``i < j``,
@@ -363,13 +380,14 @@ def proximity(pos: np.ndarray, contact_radius: float, body_height: float, shape,
     b, n = pos.shape[:2]
     want = np.full(b, np.inf) if closest_range is None else np.asarray(closest_range, float)
     live = np.ones(b, dtype=bool) if live is None else np.asarray(live, dtype=bool)
+    contact_radius, radii = contact_args(contact_radius, radii)
     reach = math.hypot(contact_radius, body_height) * (1.0 + 1e-9)
     pen_reach = shape.r_alpha if shape.kind == "sphere" else math.hypot(shape.r_alpha,
                                                                         shape.half_height)
     closest = np.empty(b)
     depth = np.empty((b, n))
     out = np.empty((4 * b * n, 3), dtype=np.int64)  # usually enough
-    args = (pos, live, contact_radius**2, float(body_height), reach, want,
+    args = (pos, live, contact_radius**2, radii, float(body_height), reach, want,
             shape.kind == "sphere", shape.r_alpha, shape.half_height,
             pen_reach * (1.0 + 1e-9))
     total = _proximity_kernel(*args, out, closest, depth)

@@ -9,7 +9,7 @@ from dwenv.config import EnvConfig
 from dwenv.core.neighbors import GRID_FROM
 from dwenv.core.neighbors import observed_neighbors as _grid_neighbors
 from dwenv.core.state import EnvState
-from dwenv.physics.downwash import in_jet_of
+from dwenv.physics.downwash import hit_radii, in_jet_of, pair_hit_r2
 
 SELF_FEATURES = ("vel_x", "vel_y", "vel_z", "goal_dx", "goal_dy", "goal_dz", "roll", "pitch",
                  "dw_x", "dw_y", "dw_z", "altitude")
@@ -95,11 +95,12 @@ def neighbor_vertical_scale(config: EnvConfig) -> float:
 
 
 @numba.njit(cache=True)
-def _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, rot, hit_r2, tilt, out):
+def _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, rot, hit_r2, radii, tilt, out):
     """Fill ``out (B, N, obs_dim)`` float32: the own block, then per neighbour slot its
     offset, relative velocity, whether this UAV lies in its jet (the hit test of
-    :func:`~dwenv.physics.jet_hits`, for this pair only) and 1, each times the slot's
-    validity (computed in float64, then rounded, as numpy would)."""
+    :func:`~dwenv.physics.jet_hits`, for this pair only; a mixed fleet's pair radius
+    with ``radii``) and 1, each times the slot's validity (computed in float64, then
+    rounded, as numpy would)."""
     n_batch, n, k = idx.shape
     for b in range(n_batch):
         for i in range(n):
@@ -118,7 +119,8 @@ def _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, rot, hit_r2, tilt, 
                 for a in range(3):
                     out[b, i, c + a] = (pos[b, j, a] - pos[b, i, a]) * w
                     out[b, i, c + 3 + a] = (vel[b, j, a] - vel[b, i, a]) * w
-                hit = ok and in_jet_of(pos, rot, b, j, i, hit_r2, tilt)
+                hit = ok and in_jet_of(pos, rot, b, j, i, pair_hit_r2(radii, j, i, hit_r2),
+                                       tilt)
                 out[b, i, c + 6] = (1.0 if hit else 0.0) * w
                 out[b, i, c + 7] = w
 
@@ -142,8 +144,9 @@ def observe(config: EnvConfig, state: EnvState, neighbors=None) -> np.ndarray:
     out = np.empty(pos.shape[:2] + (obs_dim(config),), dtype=np.float32)
     jet = state.jet_params
     idx, valid = observed_neighbors(config, state) if neighbors is None else neighbors
+    radii, hit_r2 = hit_radii(jet, pos.shape[1], state.fleet)
     _observe_kernel(np.ascontiguousarray(pos), state.uav.vel, state.goal, state.uav.att,
-                    state.dw_lin, idx, valid, state.uav.rot, jet.hit_radius**2, jet.tilt, out)
+                    state.dw_lin, idx, valid, state.uav.rot, hit_r2, radii, jet.tilt, out)
     return out
 
 

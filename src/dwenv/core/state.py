@@ -48,6 +48,9 @@ class EnvState:
     # candidate neighbour lists kept across steps (core.neighbor_list.NeighborMemo): they
     # save work from GRID_FROM UAVs on and never change an answer; None: search afresh
     neighbor_memo: object = field(default=None, compare=False, repr=False)
+    # a mixed fleet's profile per UAV (EnvConfig.fleet), for in_jet's pair radii; None:
+    # homogeneous. Shared by every episode, as jet_params is.
+    fleet: tuple | None = field(default=None, repr=False)
 
     @functools.cached_property
     def in_jet(self) -> np.ndarray:
@@ -55,7 +58,7 @@ class EnvState:
         (:func:`~dwenv.physics.jet_hits`), computed when first asked for: the env's own
         step needs it only for the observed neighbours, which the observation tests
         directly."""
-        return jet_hits(self.uav.pos, self.uav.rot, self.jet_params)
+        return jet_hits(self.uav.pos, self.uav.rot, self.jet_params, vehicles=self.fleet)
 
     @property
     def batch_size(self) -> int:

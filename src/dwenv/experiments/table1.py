@@ -234,7 +234,7 @@ def describe_downwash(cfg: Table1Config) -> str:
 def describe_criterion(cfg: Table1Config) -> str:
     """The vehicle and the success criterion, for the figure's title."""
     env = cfg.env_config("sphere", 0.45)
-    return (f"vehicle {env.vehicle_profile.name}; success: every UAV arrived ({env.arrival_rule}, "
+    return (f"vehicle {env.vehicles_label}; success: every UAV arrived ({env.arrival_rule}, "
             f"within {env.arrival_tol} m), no collision, within {env.max_time} s; planner "
             f"horizons {cfg.planner_rule}")
 
@@ -254,7 +254,7 @@ def format_table(rows: list[dict], cfg: Table1Config) -> str:
     q = env.quad
     lines = [
         f"Table 1, paper scenario, {cfg.episodes} episodes (seed {cfg.seed}), downwash "
-        f"{describe_downwash(cfg)}, vehicle {env.vehicle_profile.name}",
+        f"{describe_downwash(cfg)}, vehicle {env.vehicles_label}",
         f"success: every UAV arrived ({env.arrival_rule}, within {env.arrival_tol} m) and no "
         f"collision (bodies r_uav = {env.downwash_params.r_uav:.4g} m x {env.body_height} m,"
         f" or the ground) within {env.max_time} s; starts and goals {sc.min_separation} m "

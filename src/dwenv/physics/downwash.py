@@ -487,14 +487,24 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
                 k = e
 
 
+@numba.njit(cache=True, inline="always")
+def pair_hit_r2(radii, i, j, hit_r2):
+    """Squared hit radius of the pair (i, j): ``hit_r2`` in a homogeneous fleet (``radii``
+    empty), else ``(r_i + r_j)^2``, where the two discs begin to overlap."""
+    if radii.shape[0] == 0:
+        return hit_r2
+    s = radii[i] + radii[j]
+    return s * s
+
+
 @numba.njit(cache=True)
-def _jet_hits_kernel(pos, rot, hit_r2, tilt, use_grid, hits):
+def _jet_hits_kernel(pos, rot, hit_r2, radii, tilt, use_grid, hits):
     n_batch, n_uav = pos.shape[0], pos.shape[1]
     cand = np.empty(n_uav, dtype=np.int64)
     start = np.zeros(4 * n_uav + 2, dtype=np.int64)
     items = np.empty(n_uav, dtype=np.int64)
     cell_of = np.empty(n_uav, dtype=np.int64)
-    reach = math.sqrt(hit_r2)
+    reach = math.sqrt(hit_r2)  # the largest pair's (the caller's)
     for b in range(n_batch):
         x0 = y0 = zlo = 0.0
         nx = ny = 1
@@ -518,7 +528,8 @@ def _jet_hits_kernel(pos, rot, hit_r2, tilt, use_grid, hits):
             for q in range(m):
                 j = cand[q] if use_cand else q
                 if j != i:
-                    hits[b, i, j] = in_jet_of(pos, rot, b, i, j, hit_r2, tilt)
+                    hits[b, i, j] = in_jet_of(pos, rot, b, i, j, pair_hit_r2(radii, i, j, hit_r2),
+                                              tilt)
 
 
 @numba.njit(cache=True, inline="always")
@@ -547,7 +558,8 @@ def _check_shapes(pos, rot, thrust=None):
     return lead, lead[-1], math.prod(lead[:-1])
 
 
-def jet_hits(pos, rot, params: DownwashParams, search: str = "auto") -> np.ndarray:
+def jet_hits(pos, rot, params: DownwashParams, search: str = "auto",
+             vehicles: Sequence[str | Vehicle] | None = None) -> np.ndarray:
     """Which UAV lies in which jet, by the geometry of the hit test alone.
 
     Args:
@@ -556,19 +568,35 @@ def jet_hits(pos, rot, params: DownwashParams, search: str = "auto") -> np.ndarr
         params: Gives ``r_uav`` and whether jets follow attitude (``tilt``).
         search: ``"grid"``, ``"all_pairs"`` or ``"auto"``, as for :func:`downwash_effect`
             (the same answer either way).
+        vehicles: One vehicle profile per UAV for a mixed fleet: the pair (i, j) is hit
+            within ``r_i + r_j`` of the axis; ``None``: ``2 r_uav`` for every pair.
 
     Returns:
         ``(..., N, N)`` bool, ``[..., i, j]`` true when UAV j is in UAV i's jet: below it
-        and less than ``2 r_uav`` from its axis (where the ``"area"`` overlap is > 0).
+        and less than ``2 r_uav`` (``r_i + r_j``) from its axis (where the ``"area"``
+        overlap is > 0).
     """
     pos = np.asarray(pos, dtype=np.float64)
     rot = np.asarray(rot, dtype=np.float64)
     lead, n_uav, m = _check_shapes(pos, rot)
+    radii, hit_r2 = hit_radii(params, n_uav, vehicles)
     hits = np.zeros((m, n_uav, n_uav), dtype=np.bool_)
     _jet_hits_kernel(np.ascontiguousarray(pos).reshape(m, n_uav, 3),
                      np.ascontiguousarray(rot).reshape(m, n_uav, 3, 3),
-                     params.hit_radius**2, params.tilt, _use_grid(search, n_uav), hits)
+                     hit_r2, radii, params.tilt, _use_grid(search, n_uav), hits)
     return hits.reshape(lead + (n_uav,))
+
+
+NO_RADII = np.zeros(0)  # a homogeneous fleet: every pair has the one radius given
+
+
+def hit_radii(params: DownwashParams, n_uav: int, vehicles) -> tuple[np.ndarray, float]:
+    """``(radii, hit_r2)`` for the hit kernels: no radii and ``hit_radius^2`` in a
+    homogeneous fleet; else each UAV's ``r_uav`` and the largest pair's ``(2 r_max)^2``."""
+    if vehicles is None:
+        return NO_RADII, params.hit_radius**2
+    radii = _fleet_cache(params, n_uav, tuple(vehicles))["radius"]
+    return radii, (2.0 * float(radii.max(initial=0.0))) ** 2
 
 
 def fleet_arrays(params: DownwashParams, n_uav: int,
@@ -644,8 +672,7 @@ def downwash_effect(pos, rot, thrust_per_mass, params: DownwashParams,
     rot = np.asarray(rot, dtype=np.float64)
     thrust = np.asarray(thrust_per_mass, dtype=np.float64)
     lead, n_uav, m = _check_shapes(pos, rot, thrust)
-    fleet = _fleet_cache(params, n_uav) if vehicles is None else fleet_arrays(
-        params, n_uav, vehicles)
+    fleet = _fleet_cache(params, n_uav, None if vehicles is None else tuple(vehicles))
     lin = np.zeros((m, n_uav, 3))
     ang = np.zeros((m, n_uav, 2))
     _downwash_kernel(
@@ -665,8 +692,10 @@ def downwash_effect(pos, rot, thrust_per_mass, params: DownwashParams,
 
 
 @functools.lru_cache(maxsize=64)
-def _fleet_cache(params: DownwashParams, n_uav: int) -> dict[str, np.ndarray]:
-    arrays = fleet_arrays(params, n_uav)
+def _fleet_cache(params: DownwashParams, n_uav: int,
+                 vehicles: tuple | None = None) -> dict[str, np.ndarray]:
+    """:func:`fleet_arrays`, read-only, built once per model, fleet size and fleet."""
+    arrays = fleet_arrays(params, n_uav, vehicles)
     for a in arrays.values():
         a.setflags(write=False)
     return arrays

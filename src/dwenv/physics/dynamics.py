@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 import numba
+import numba.extending
 import numpy as np
 
 from dwenv.physics.downwash import downwash_effect
@@ -131,12 +132,31 @@ def collective_thrust(want: np.ndarray, rot: np.ndarray, quad: QuadrotorParams) 
     return out
 
 
+def _per_uav(value, i, n):
+    """``value`` (a float: every UAV's) or ``value[i % n]`` (an ``(n,)`` array: one a UAV
+    of each scene of n, row i being UAV ``i % n``); compiled per type, so the float case
+    costs nothing over a plain float (:func:`_per_uav_impl`)."""
+    return value if np.ndim(value) == 0 else value[i % n]
+
+
+@numba.extending.overload(_per_uav, inline="always")
+def _per_uav_impl(value, i, n):
+    if isinstance(value, numba.types.Float):
+        return lambda value, i, n: value
+    return lambda value, i, n: value[i % n]
+
+
+# The step's kernels take each UAV-dependent constant as a float (a homogeneous fleet)
+# or as an (n,) array (a mixed one: fleet_dynamics), through _per_uav.
+
+
 @numba.njit(cache=True)
-def _command_kernel(acc, g, tan_tilt, want, axis):
+def _command_kernel(acc, g, tan_tilt, n, want, axis):
     """:func:`limit_tilt` into ``want (M, 3)``, and the setpoint's axis (``want`` with its
     vertical part at least 1e-12: level when no upward thrust is wanted) into ``axis``."""
     for i in range(acc.shape[0]):
-        wx, wy, wz = _tilt_limited(acc[i, 0], acc[i, 1], acc[i, 2], g, tan_tilt)
+        wx, wy, wz = _tilt_limited(acc[i, 0], acc[i, 1], acc[i, 2], g,
+                                   _per_uav(tan_tilt, i, n))
         want[i, 0] = axis[i, 0] = wx
         want[i, 1] = axis[i, 1] = wy
         want[i, 2] = wz
@@ -144,16 +164,18 @@ def _command_kernel(acc, g, tan_tilt, want, axis):
 
 
 @numba.njit(cache=True)
-def _thrust_substep(want, rot, t_min, t_max, thrust):
+def _thrust_substep(want, rot, t_min, t_max, n, thrust):
     for i in range(want.shape[0]):
-        thrust[i] = _thrust(rot, i, want[i, 0], want[i, 1], want[i, 2], t_min, t_max)
+        thrust[i] = _thrust(rot, i, want[i, 0], want[i, 1], want[i, 2], t_min,
+                            _per_uav(t_max, i, n))
 
 
 @numba.njit(cache=True)
 def _integrate_kernel(pos, vel, att, rate, thrust, rot, dw_lin, dw_ang, setpoint, g, h, w2,
-                      damp, point, acc):
+                      damp, n, point, acc):
     """One semi-implicit Euler substep in place: ``acc = T/m R e3 + a_dw - g e3``, then
-    velocity, position, and (unless ``point``) the attitude oscillator."""
+    velocity, position, and (unless ``point``) the attitude oscillator (``w2`` and ``damp``
+    per UAV where arrays)."""
     for i in range(pos.shape[0]):
         for a in range(3):
             acc[i, a] = thrust[i] * rot[i, a, 2] + dw_lin[i, a]  # eq. 1 per unit mass, + a_dw
@@ -163,10 +185,44 @@ def _integrate_kernel(pos, vel, att, rate, thrust, rot, dw_lin, dw_ang, setpoint
             pos[i, a] = pos[i, a] + vel[i, a] * h
         if point:
             continue
+        w2_i, damp_i = _per_uav(w2, i, n), _per_uav(damp, i, n)
         for a in range(2):
-            att_acc = w2 * (setpoint[i, a] - att[i, a]) - damp * rate[i, a] + dw_ang[i, a]
+            att_acc = w2_i * (setpoint[i, a] - att[i, a]) - damp_i * rate[i, a] + dw_ang[i, a]
             rate[i, a] = rate[i, a] + att_acc * h
             att[i, a] = att[i, a] + rate[i, a] * h
+
+
+def vehicle_dynamics(quad: QuadrotorParams, vehicle) -> QuadrotorParams:
+    """The dynamics one UAV of a mixed fleet flies: its vehicle profile's tilt limit,
+    thrust-to-weight ratio and attitude response, with ``quad``'s fleet-wide fields
+    (``g``, ``thrust_min_ratio``, ``dynamics``)."""
+    return QuadrotorParams.for_vehicle(vehicle, g=quad.g, thrust_min_ratio=quad.thrust_min_ratio,
+                                       dynamics=quad.dynamics)
+
+
+def _dynamics_constants(quad: QuadrotorParams) -> dict[str, float]:
+    """The UAV-dependent constants of :func:`step` for one vehicle's dynamics."""
+    return {"tan_tilt": _tan(quad.tilt_max), "t_max": quad.thrust_max,
+            "w2": quad.att_omega**2, "damp": 2.0 * quad.att_zeta * quad.att_omega}
+
+
+@functools.lru_cache(maxsize=64)
+def fleet_dynamics(quad: QuadrotorParams, n_uav: int, vehicles: tuple
+                   ) -> dict[str, np.ndarray]:
+    """The UAV-dependent constants of :func:`step` for a mixed fleet, ``(n_uav,)`` each
+    (read-only): ``tan_tilt``, ``t_max`` (largest T/m), ``w2`` and ``damp`` (the
+    attitude oscillator's ``att_omega^2`` and ``2 att_zeta att_omega``), one profile per
+    UAV (:func:`vehicle_dynamics`). Each entry is the very float a homogeneous step of
+    that vehicle uses, so a fleet of one vehicle flies bit for bit as that vehicle."""
+    if len(vehicles) != n_uav:
+        raise ValueError(f"vehicles has {len(vehicles)} entries: expected one per UAV "
+                         f"({n_uav})")
+    per = [_dynamics_constants(vehicle_dynamics(quad, v)) for v in dict.fromkeys(vehicles)]
+    of = dict(zip(dict.fromkeys(vehicles), per, strict=True))
+    out = {k: np.array([of[v][k] for v in vehicles], dtype=np.float64) for k in per[0]}
+    for a in out.values():
+        a.setflags(write=False)
+    return out
 
 
 def attitude_step_bound(zeta: float) -> float:
@@ -195,6 +251,14 @@ def check_attitude_step(quad: QuadrotorParams, dt: float, substeps: int, owner: 
             "or a smaller dt")
 
 
+@functools.lru_cache(maxsize=64)
+def _check_fleet_steps(quad: QuadrotorParams, vehicles: tuple, dt: float, substeps: int):
+    """:func:`check_attitude_step` for every vehicle of a fleet (once per fleet and step)."""
+    for v in dict.fromkeys(vehicles):
+        check_attitude_step(vehicle_dynamics(quad, v), dt, substeps,
+                            owner=f"step (vehicle {getattr(v, 'name', v)!r})")
+
+
 def step(state: UAVState, acc_cmd, dt: float, quad: QuadrotorParams,
          downwash: DownwashParams | None, substeps: int = 1,
          vehicles=None) -> tuple[UAVState, StepInfo]:
@@ -210,8 +274,12 @@ def step(state: UAVState, acc_cmd, dt: float, quad: QuadrotorParams,
         dt: Control step, s.
         quad: Dynamics parameters.
         downwash: Downwash model, or ``None`` to fly without downwash.
-        vehicles: One vehicle profile per UAV for a mixed fleet (passed to
-            :func:`~dwenv.physics.downwash_effect`); ``None``: homogeneous.
+        vehicles: One vehicle profile (name or :class:`~dwenv.physics.vehicles.Vehicle`)
+            per UAV for a mixed fleet: each UAV flies its profile's tilt limit,
+            thrust-to-weight ratio and attitude response (:func:`vehicle_dynamics`;
+            ``quad`` gives ``g``, ``thrust_min_ratio`` and ``dynamics``), and the downwash
+            takes each one's size, mass and jet constants
+            (:func:`~dwenv.physics.downwash_effect`). ``None``: every UAV flies ``quad``.
         substeps: Physics substeps per control step (each ``dt / substeps`` long).
 
     Raises:
@@ -222,21 +290,27 @@ def step(state: UAVState, acc_cmd, dt: float, quad: QuadrotorParams,
         The new state and a :class:`StepInfo` of the last substep.
     """
     point = quad.dynamics == "point"
-    if not point:
-        check_attitude_step(quad, dt, substeps)
+    if vehicles is not None and not isinstance(vehicles, tuple):
+        vehicles = tuple(vehicles)
     acc_cmd = np.asarray(acc_cmd, dtype=np.float64)
     if acc_cmd.shape != state.pos.shape:
         raise ValueError(f"acc_cmd has shape {acc_cmd.shape}: expected {state.pos.shape}")
     lead = state.pos.shape[:-1]
     m = math.prod(lead)
+    n = lead[-1]
+    if not point:
+        if vehicles is None:
+            check_attitude_step(quad, dt, substeps)
+        else:
+            _check_fleet_steps(quad, vehicles, dt, substeps)
+    # floats for one vehicle, arrays for a fleet (the kernels compile once for each)
+    own = _dynamics_constants(quad) if vehicles is None else fleet_dynamics(quad, n, vehicles)
     want = np.empty((m, 3))
     axis = np.empty((m, 3))
-    _command_kernel(np.ascontiguousarray(acc_cmd).reshape(m, 3), quad.g, _tan(quad.tilt_max),
+    _command_kernel(np.ascontiguousarray(acc_cmd).reshape(m, 3), quad.g, own["tan_tilt"], n,
                     want, axis)
     setpoint = attitude_from_axis(axis)
     h = dt / substeps
-    w2 = quad.att_omega**2
-    damp = 2.0 * quad.att_zeta * quad.att_omega
     # flat (M, ...) copies, integrated in place
     pos = np.array(state.pos, dtype=np.float64).reshape(m, 3)
     vel = np.array(state.vel, dtype=np.float64).reshape(m, 3)
@@ -251,7 +325,7 @@ def step(state: UAVState, acc_cmd, dt: float, quad: QuadrotorParams,
         # the state's own rotation first (computed once, e.g. for the env's jet test)
         rot = state.rot.reshape(m, 3, 3) if k == 0 and not point else rotation_matrix(att)
         thrust = np.empty(m)
-        _thrust_substep(want, rot, quad.thrust_min, quad.thrust_max, thrust)
+        _thrust_substep(want, rot, quad.thrust_min, own["t_max"], n, thrust)
         if downwash is None:
             if zeros_lin is None:
                 zeros_lin, zeros_ang = np.zeros((m, 3)), np.zeros((m, 2))
@@ -261,7 +335,7 @@ def step(state: UAVState, acc_cmd, dt: float, quad: QuadrotorParams,
                                              thrust.reshape(lead), downwash, vehicles)
             dw_lin, dw_ang = dw_lin.reshape(m, 3), dw_ang.reshape(m, 2)
         _integrate_kernel(pos, vel, att, rate, thrust, rot, dw_lin, dw_ang, setpoint, quad.g,
-                          h, w2, damp, point, acc)
+                          h, own["w2"], own["damp"], n, point, acc)
     new_state = UAVState(pos=pos.reshape(lead + (3,)), vel=vel.reshape(lead + (3,)),
                          att=att.reshape(lead + (2,)), att_rate=rate.reshape(lead + (2,)))
     info = StepInfo(thrust=thrust.reshape(lead), att_setpoint=setpoint.reshape(lead + (2,)),

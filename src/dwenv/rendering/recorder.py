@@ -47,7 +47,10 @@ class EpisodeRecorder:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         meta = {
-            "dt": self.config.dt, "r_uav": self.config.downwash_params.r_uav,
+            "dt": self.config.dt,
+            # one radius, or a mixed fleet's one per UAV
+            "r_uav": (self.config.downwash_params.r_uav if self.config.body_radii is None
+                      else self.config.body_radii.tolist()),
             "shape": self.config.shape, "r_alpha": self.config.r_alpha,
             "h_alpha": self.config.h_alpha, "scenario": self.config.scenario,
         }

@@ -51,7 +51,8 @@ class Viewer:
 
     Args:
         shape: The interaction shape to draw around each UAV (or ``None``).
-        r_uav: Body disc radius, m.
+        r_uav: Body disc radius, m: one for every UAV, or ``(N,)``, one each (a mixed
+            fleet's; from a config, its ``body_radii``).
         size: Figure size in pixels ``(width, height)``.
         show_shapes: Draw the interaction shapes.
         bounds: ``((xmin, xmax), (ymin, ymax), (zmin, zmax))``; ``None`` fits the scene.
@@ -70,8 +71,11 @@ class Viewer:
 
         self._plt = plt
         self.shape = shape if shape is not None else (config.interaction if config else None)
-        self.r_uav = r_uav if r_uav is not None else (
-            config.downwash_params.r_uav if config else 0.15)
+        if r_uav is None:
+            r_uav = 0.15 if config is None else (
+                config.downwash_params.r_uav if config.body_radii is None
+                else config.body_radii)
+        self.r_uav = r_uav if np.ndim(r_uav) == 0 else np.asarray(r_uav, dtype=np.float64)
         self.show_shapes = show_shapes if show_shapes is not None else (
             config.render_shapes if config else True)
         self.bounds = bounds
@@ -154,8 +158,9 @@ class Viewer:
                                                      linestyles=style))
         # bodies: tilted discs filled by the push felt, edged by role
         ang = np.linspace(0, 2 * np.pi, 16, endpoint=False)
-        ring = self.r_uav * np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=-1)
-        polys = [frame.pos[i] + ring @ rot[i].T for i in range(n)]
+        ring = np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=-1)
+        radius = np.broadcast_to(self.r_uav, (n,))
+        polys = [frame.pos[i] + radius[i] * ring @ rot[i].T for i in range(n)]
         colors = [self._cmap(s) for s in strength]
         ax.add_collection3d(Poly3DCollection(polys, facecolors=colors, edgecolors=list(role),
                                              linewidths=1.6, alpha=0.95))

@@ -1,0 +1,258 @@
+"""Mixed fleets (``EnvConfig.fleet``): each UAV flies its own vehicle profile, bodies touch
+within ``r_i + r_j``, and a fleet of one vehicle flies bit for bit as that vehicle."""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pytest
+
+import dwenv
+from dwenv.core import engine, neighbors, observation, reward
+from dwenv.core.neighbor_list import NeighborMemo
+from dwenv.physics import DownwashParams, QuadrotorParams, UAVState, downwash, jet_hits, step
+from dwenv.physics.dynamics import fleet_dynamics, vehicle_dynamics
+from dwenv.physics.vehicles import get_vehicle
+
+SMALL, LARGE = "crazyflie", "crazyflie_large"  # r_uav 0.0691 and 0.0901 m
+
+
+def _scene(n, seed=0, b=2, spread=3.0):
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform([0, 0, 1], [spread, spread, 1 + spread / 2], size=(b, n, 3))
+    return UAVState.at_rest(pos), rng.uniform(-4, 4, size=(b, n, 3))
+
+
+def test_a_fleet_of_one_vehicle_flies_bit_for_bit_as_that_vehicle():
+    quad, dw = QuadrotorParams.for_vehicle(SMALL), DownwashParams.for_vehicle(SMALL)
+    state, cmd = _scene(12, spread=0.8)  # close enough for jets to hit
+    ref, info_ref = state, None
+    got = state
+    for _ in range(30):
+        ref, info_ref = step(ref, cmd, 0.01, quad, dw)
+        got, info = step(got, cmd, 0.01, quad, dw, vehicles=[SMALL] * 12)
+    np.testing.assert_array_equal(got.pos, ref.pos)
+    np.testing.assert_array_equal(got.att, ref.att)
+    np.testing.assert_array_equal(info.thrust, info_ref.thrust)
+    assert np.abs(info_ref.dw_lin).max() > 0  # the jets were part of it
+
+
+def test_each_uav_of_a_mixed_fleet_flies_its_own_vehicles_dynamics():
+    """UAVs far apart (no jet reaches another) fly exactly as each would alone with its
+    own vehicle's dynamics: tilt limit, thrust limit and attitude response."""
+    fleet = [SMALL, LARGE, "paper", SMALL]
+    pos = np.array([[[0.0, 0, 5], [20, 0, 5], [0, 20, 5], [20, 20, 5]]])
+    cmd = np.array([[[9.0, -4, 12], [9.0, -4, 12], [9.0, -4, 12], [-3.0, 2, -5]]])
+    base = QuadrotorParams()  # the fleet-wide g, thrust_min_ratio and dynamics
+    state = UAVState.at_rest(pos)
+    for _ in range(40):
+        state, _ = step(state, cmd, 0.01, base, DownwashParams(), vehicles=fleet)
+    for k, v in enumerate(fleet):
+        alone = UAVState.at_rest(pos[:, k:k + 1])
+        for _ in range(40):
+            alone, _ = step(alone, cmd[:, k:k + 1], 0.01, vehicle_dynamics(base, v), None)
+        np.testing.assert_array_equal(state.pos[:, k], alone.pos[:, 0])
+        np.testing.assert_array_equal(state.att[:, k], alone.att[:, 0])
+    # and the vehicles do differ: the same command, another climb (thrust-to-weight 1.9
+    # against 2.1) and another attitude (25 against 10 rad/s)
+    assert state.pos[0, 1, 2] - 5 > state.pos[0, 0, 2] - 5 > 0
+    assert not np.array_equal(state.att[0, 0], state.att[0, 2])
+
+
+def test_fleet_dynamics_take_each_profile_and_refuse_a_wrong_length():
+    quad = QuadrotorParams()
+    arrays = fleet_dynamics(quad, 2, (SMALL, LARGE))
+    assert arrays["w2"].tolist() == [get_vehicle(SMALL).att_omega ** 2,
+                                     get_vehicle(LARGE).att_omega ** 2]
+    assert arrays["t_max"][1] == get_vehicle(LARGE).thrust_to_weight * quad.g
+    with pytest.raises(ValueError, match="vehicles has 1 entries: expected one per UAV"):
+        fleet_dynamics(quad, 2, (SMALL,))
+    fast = dataclasses.replace(get_vehicle(SMALL), name="fast", att_omega=400.0)
+    state, cmd = _scene(2, b=1)
+    with pytest.raises(ValueError, match="vehicle 'fast'.*use substeps >= 8"):
+        step(state, cmd, 0.01, quad, None, vehicles=(SMALL, fast))
+
+
+def test_fleet_config_is_normalised_and_checked():
+    cfg = dwenv.EnvConfig(vehicle=LARGE, fleet={LARGE: 10, SMALL: 10})
+    assert cfg.fleet == (LARGE,) * 10 + (SMALL,) * 10
+    assert cfg.body_radii.tolist() == [get_vehicle(LARGE).r_uav] * 10 + [
+        get_vehicle(SMALL).r_uav] * 10
+    assert cfg.vehicles_label == f"10 x {LARGE} + 10 x {SMALL} (reference {LARGE})"
+    assert dwenv.EnvConfig().body_radii is None and dwenv.EnvConfig().vehicles_label == "paper"
+    # a list, and Vehicle objects, are taken as they are
+    own = dataclasses.replace(get_vehicle(SMALL), name="mine", att_omega=20.0)
+    cfg = dwenv.EnvConfig(vehicle=SMALL, fleet=[SMALL, own] * 10)
+    assert cfg.fleet[1] is own
+    bad = [
+        (dict(fleet={"paper": 3}), r"counts 3 UAVs: the scenario has 20"),
+        (dict(fleet=["paper"] * 19), r"has 19 entries: the scenario has 20"),
+        (dict(fleet=["paper"] * 19 + ["jumbo"]), r"fleet\[19\] = 'jumbo': must be a Vehicle"),
+        (dict(fleet={"paper": 20.5}), r"fleet\['paper'\] = 20.5: must be an integer >= 0"),
+        (dict(fleet="paper"), r"must be one vehicle profile per UAV"),
+        (dict(fleet={SMALL: 20}), r"vehicle = 'paper' is not in the fleet \('crazyflie',\)"),
+        (dict(vehicle=SMALL, fleet={SMALL: 20}, quad={"att_omega": 12.0}),
+         r"quad.att_omega = 12.0: a mixed fleet flies each vehicle's own"),
+        (dict(vehicle=SMALL, fleet={SMALL: 20}, downwash_params={"jet_efficiency": 0.5}),
+         r"downwash_params.jet_efficiency = 0.5: a mixed fleet"),
+        (dict(vehicle=SMALL, fleet=[SMALL] * 19 + [dataclasses.replace(own, att_omega=400.0)]),
+         r"fleet vehicle 'mine'.*substeps"),
+    ]
+    for kwargs, match in bad:
+        with pytest.raises(ValueError, match=match):
+            dwenv.EnvConfig(**kwargs)
+
+
+def _pair(d, fleet, vehicle):
+    """Two UAVs d apart sideways at one height, still: do they collide in the first step?"""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the touching starts are the point
+        cfg = dwenv.EnvConfig(start=[[0, 0, 1], [d, 0, 1]], goal=[[0, 0, 1], [d, 0, 1]],
+                              vehicle=vehicle, fleet=fleet, downwash=False)
+    state = engine.reset(cfg, [np.random.default_rng(0)])
+    _, _, events = engine.step(cfg, state, np.zeros((1, 2, 3)))
+    return len(events.collision_pairs) > 0
+
+
+def test_bodies_touch_within_the_sum_of_their_own_radii():
+    r_s, r_l = get_vehicle(SMALL).r_uav, get_vehicle(LARGE).r_uav
+    between = 0.5 * (2 * r_s + r_s + r_l)  # beyond two small bodies, within small + large
+    assert not _pair(between, None, SMALL)
+    assert _pair(between, [LARGE, SMALL], LARGE)
+    beyond = 0.5 * (r_s + r_l + 2 * r_l)  # beyond small + large, within two large bodies
+    assert _pair(beyond, None, LARGE)
+    assert not _pair(beyond, [LARGE, SMALL], LARGE)
+    # the config warns of the mixed pair with its own sum
+    with pytest.warns(UserWarning, match=r"r_0 \+ r_1 = 0.1592"):
+        dwenv.EnvConfig(start=[[0, 0, 1], [between, 0, 1]], goal=[[5, 0, 1], [9, 0, 1]],
+                        vehicle=LARGE, fleet=[LARGE, SMALL])
+
+
+def test_proximity_and_jet_hits_of_a_fleet_equal_brute_force():
+    n = 90
+    fleet = [SMALL, LARGE, "paper"] * 30
+    radii = np.array([get_vehicle(v).r_uav for v in fleet])
+    state, _ = _scene(n, seed=3, spread=1.6)
+    pos = state.pos
+    shape = dwenv.EnvConfig().interaction
+    contacts, closest, depth = neighbors.proximity(pos, 0.3, 0.05, shape, radii=radii)
+    rel = pos[:, None] - pos[:, :, None]
+    reach = (radii[:, None] + radii[None, :]) ** 2
+    touch = (rel[..., 0] ** 2 + rel[..., 1] ** 2 < reach) & (np.abs(rel[..., 2]) < 0.05)
+    want = np.argwhere(np.triu(touch, 1))
+    np.testing.assert_array_equal(contacts, want)
+    assert len(want) > 0
+    memo = NeighborMemo()
+    for _ in range(2):  # a build, then the kept lists
+        got = memo.proximity(pos, 0.3, 0.05, shape, np.full(2, 0.5), radii=radii)
+        np.testing.assert_array_equal(got[0], contacts)
+        np.testing.assert_array_equal(got[2], depth)
+    params = DownwashParams()
+    rot = np.broadcast_to(np.eye(3), pos.shape[:-1] + (3, 3))
+    grid = jet_hits(pos, rot, params, search="grid", vehicles=fleet)
+    np.testing.assert_array_equal(grid, jet_hits(pos, rot, params, search="all_pairs",
+                                                 vehicles=fleet))
+    below = rel[..., 2] < 0
+    within = rel[..., 0] ** 2 + rel[..., 1] ** 2 < reach
+    np.testing.assert_array_equal(grid, below & within)
+    assert not np.array_equal(grid, jet_hits(pos, rot, params))  # 2 r_uav for every pair
+
+
+def _all_pairs(monkeypatch):
+    for mod in (engine, reward, observation):
+        monkeypatch.setattr(mod, "GRID_FROM", 10**9)
+    monkeypatch.setattr(downwash, "GRID_FROM", 10**9)
+
+
+def _fly(cfg, steps, seed=0):
+    rng = np.random.default_rng(seed)
+    state = engine.reset(cfg, [np.random.default_rng(seed + k) for k in range(2)])
+    out = []
+    for _ in range(steps):
+        act = rng.uniform(-1, 1, size=(2, cfg.n_uavs, 3))
+        state, r, ev = engine.step(cfg, state, act)
+        out.append((state, r, ev, observation.observe(cfg, state)))
+    return out
+
+
+def test_a_large_mixed_fleet_steps_through_the_grid_as_through_all_pairs(monkeypatch):
+    cfg = dwenv.EnvConfig(scenario="swarm", scenario_params={"n": 120, "spacing": 0.3,
+                                                             "start": "cube", "goal": "wall",
+                                                             "jitter": 0.05},
+                          vehicle="paper", fleet=["paper", LARGE, SMALL] * 40, max_time=0.5,
+                          terminate_on_collision=False)
+    grid = _fly(cfg, 30)
+    _all_pairs(monkeypatch)
+    ref = _fly(cfg, 30)
+    n_pairs = 0
+    for (sg, rg, eg, og), (sa, ra, ea, oa) in zip(grid, ref, strict=True):
+        np.testing.assert_array_equal(sg.uav.pos, sa.uav.pos)
+        np.testing.assert_array_equal(sg.in_jet, sa.in_jet)
+        np.testing.assert_array_equal(eg.collision_pairs, ea.collision_pairs)
+        np.testing.assert_array_equal(rg, ra)
+        np.testing.assert_array_equal(og, oa)
+        n_pairs += len(eg.collision_pairs)
+    assert n_pairs > 0 and grid[-1][0].in_jet.any()
+
+
+def test_a_mixed_fleet_in_the_parallel_env_is_deterministic_and_observes_pair_radii():
+    kw = dict(config=dwenv.EnvConfig(vehicle="paper", fleet=["paper", SMALL] * 10,
+                                     max_time=1.0))
+    runs = []
+    for _ in range(2):
+        env = dwenv.parallel_env(**kw)
+        obs, _ = env.reset(seed=4)
+        trace = []
+        rng = np.random.default_rng(0)
+        while env.agents:
+            obs, *_ = env.step({a: rng.uniform(-1, 1, 3) for a in env.agents})
+            trace.append(np.stack([obs[a] for a in env.possible_agents]))
+        runs.append(np.stack(trace))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    # the observation's in-its-jet flag uses the pair's radii, as state.in_jet does: a
+    # small UAV 0.5 m below a paper one, 0.2 m (then 0.25 m) from its axis; the pair's
+    # radius is 0.15 + 0.069 = 0.219 m, a homogeneous fleet's 0.3 m
+    for side, in_fleet in ((0.2, True), (0.25, False)):
+        cfg = dwenv.EnvConfig(start=[[0, 0, 2], [side, 0, 1.5]], goal=[[0, 0, 2], [3, 0, 1.5]],
+                              vehicle="paper", fleet=["paper", SMALL])
+        state = engine.reset(cfg, [np.random.default_rng(1)])
+        obs = observation.observe(cfg, state)
+        assert state.in_jet[0, 0, 1] == in_fleet
+        assert obs[0, 1, 12 + 6] == (1.0 if in_fleet else 0.0)  # UAV 1's first slot: UAV 0
+        assert dataclasses.replace(state, fleet=None).in_jet[0, 0, 1]
+
+
+def test_the_viewer_draws_each_body_at_its_own_radius():
+    cfg = dwenv.EnvConfig(vehicle="paper", fleet=["paper", SMALL] * 10, render_mode="rgb_array")
+    from dwenv.rendering.viewer import Viewer
+
+    viewer = Viewer(cfg)
+    np.testing.assert_array_equal(viewer.r_uav, cfg.body_radii)
+    env = dwenv.parallel_env(config=cfg)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3
+
+
+def test_a_mixed_fleet_passes_the_pettingzoo_api_test():
+    from pettingzoo.test import parallel_api_test
+
+    cfg = dwenv.EnvConfig(vehicle=LARGE, fleet=[LARGE, SMALL] * 3, scenario="swap",
+                          scenario_params={"n": 6})
+    parallel_api_test(dwenv.parallel_env(config=cfg), num_cycles=60)
+
+
+def test_the_cli_flies_a_fleet_given_by_counts(tmp_path, capsys):
+    from dwenv.cli import main
+
+    assert main(["eval", "--policy", "orca", "--episodes", "2", "--no-progress",
+                 "--vehicle", LARGE, "--set", f"fleet.{LARGE}=10", "--set", f"fleet.{SMALL}=10",
+                 "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert f"vehicle 10 x {LARGE} + 10 x {SMALL} (reference {LARGE})" in out
+    import json
+
+    record = json.loads(next(tmp_path.glob("*.json")).read_text())
+    assert record["config"]["fleet"] == [LARGE] * 10 + [SMALL] * 10
