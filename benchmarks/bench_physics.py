@@ -11,10 +11,11 @@ step went on from the last, so a case's scene drifted apart with its timing: at
 default (``"jet"``) and the pre-calibration ``"bounded"`` model, in the same run. From
 64 UAVs on the downwash kernel searches a column grid (``search="auto"``); those rows
 are also timed with the all-pairs search beside them (the same forces, bit for bit).
-The last rows time a whole env step at N = 1000 (the ``swarm`` scenario flown to its
-goals: physics, collisions, statistics, reward and the observation) against its physics
-step alone, on the same states. The cases' times are the best chunk's (``time_it``);
-the env rows' are means over the flight.
+The ``fleet`` rows time the mixed-fleet path (``step(..., vehicles=)``) beside the
+homogeneous one under the jet. The last rows time a whole env step at N = 1000 (the
+``swarm`` scenario flown to its goals: physics, collisions, statistics, reward and the
+observation) against its physics step alone, on the same states. The cases' times are
+the best chunk's (``time_it``); the env rows' are means over the flight.
 """
 
 from __future__ import annotations
@@ -90,6 +91,29 @@ def _time_step(b, n, model, seconds, quad, all_pairs: bool):
     finally:
         dw_mod.GRID_FROM = saved
     return per_step, per_dw
+
+
+def fleet_rows(seconds: float, quad) -> None:
+    """The mixed-fleet path of the physics step (``vehicles=``: per-UAV dynamics arrays
+    and jet constants) on the benchmark's scenes under the jet: a fleet of one vehicle
+    (the same forces as without ``vehicles``, so the rows differ only by the path) and a
+    fleet of paper vehicles and Crazyflies, alternating."""
+    dw = DownwashParams()
+    for b, n in ((1024, 20), (1, 1000)):
+        rng = np.random.default_rng(0)
+        state = scene(b, n, rng)
+        cmd = rng.uniform(-3, 3, size=state.pos.shape)
+        for _ in range(WARMUP_STEPS):
+            state, _ = step(state, cmd, 0.01, quad, dw)
+        for label, vehicles in (("none", None), ("one vehicle", ("paper",) * n),
+                                ("mixed", ("paper", "crazyflie") * (n // 2))):
+            def one_step(s=state, cmd=cmd, vehicles=vehicles):
+                step(UAVState(pos=s.pos, vel=s.vel, att=s.att, att_rate=s.att_rate), cmd,
+                     0.01, quad, dw, vehicles=vehicles)
+
+            per_step = time_it(one_step, seconds)
+            print(f"{'fleet':>8} {b:>5} {n:>5} {label:>11} {per_step * 1e3:>10.3f} "
+                  f"{b * n / per_step:>15,.0f}")
 
 
 def goal_action(cfg, state) -> np.ndarray:
@@ -173,6 +197,8 @@ def main() -> None:
                                           all_pairs=search == "all-pairs")
             print(f"{model:>8} {b:>5} {n:>5} {search:>9} {per_step * 1e3:>10.3f} "
                   f"{b * n / per_step:>15,.0f} {per_dw * 1e3:>12.3f}")
+    print(f"{'':>8} {'B':>5} {'N':>5} {'vehicles':>11} {'step ms':>10} {'agent-steps/s':>15}")
+    fleet_rows(args.seconds, quad)
     env_rows(args.env_steps)
     print(f"target at (1024, 20): {TARGET:,} agent-steps/s; at (1, 1000): 2,000,000; "
           f"VMAS (CPU, 1024 x 20, issue #2): {VMAS_1024x20} agent-steps/s")

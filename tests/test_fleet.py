@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -256,3 +257,24 @@ def test_the_cli_flies_a_fleet_given_by_counts(tmp_path, capsys):
 
     record = json.loads(next(tmp_path.glob("*.json")).read_text())
     assert record["config"]["fleet"] == [LARGE] * 10 + [SMALL] * 10
+
+
+def test_a_recorded_fleet_replays_with_each_body_at_its_radius(tmp_path):
+    from dwenv.rendering.recorder import EpisodeRecorder, replay
+
+    cfg = dwenv.EnvConfig(vehicle="paper", fleet=["paper", SMALL] * 2, scenario="swap",
+                          scenario_params={"n": 4}, max_time=0.05)
+    env = dwenv.parallel_env(config=cfg)
+    env.reset(seed=0)
+    rec = EpisodeRecorder(cfg)
+    rec.add(env.unwrapped.core_state)
+    while env.agents:
+        env.step({a: np.zeros(3) for a in env.agents})
+        rec.add(env.unwrapped.core_state)
+    path = rec.save(tmp_path / "fleet.npz")
+    import json
+
+    meta = json.loads(str(np.load(path)["meta"]))
+    assert meta["r_uav"] == cfg.body_radii.tolist()
+    gif = replay(path, tmp_path / "fleet.gif")
+    assert Path(gif).stat().st_size > 0

@@ -133,7 +133,7 @@ def collective_thrust(want: np.ndarray, rot: np.ndarray, quad: QuadrotorParams) 
 
 
 def _per_uav(value, i, n):
-    """``value`` (a float: every UAV's) or ``value[i % n]`` (an ``(n,)`` array: one a UAV
+    """``value`` (a number: every UAV's) or ``value[i % n]`` (an ``(n,)`` array: one a UAV
     of each scene of n, row i being UAV ``i % n``); compiled per type, so the float case
     costs nothing over a plain float (:func:`_per_uav_impl`)."""
     return value if np.ndim(value) == 0 else value[i % n]
@@ -141,7 +141,7 @@ def _per_uav(value, i, n):
 
 @numba.extending.overload(_per_uav, inline="always")
 def _per_uav_impl(value, i, n):
-    if isinstance(value, numba.types.Float):
+    if isinstance(value, numba.types.Number):
         return lambda value, i, n: value
     return lambda value, i, n: value[i % n]
 
@@ -202,8 +202,8 @@ def vehicle_dynamics(quad: QuadrotorParams, vehicle) -> QuadrotorParams:
 
 def _dynamics_constants(quad: QuadrotorParams) -> dict[str, float]:
     """The UAV-dependent constants of :func:`step` for one vehicle's dynamics."""
-    return {"tan_tilt": _tan(quad.tilt_max), "t_max": quad.thrust_max,
-            "w2": quad.att_omega**2, "damp": 2.0 * quad.att_zeta * quad.att_omega}
+    return {"tan_tilt": _tan(quad.tilt_max), "t_max": float(quad.thrust_max),
+            "w2": float(quad.att_omega**2), "damp": float(2.0 * quad.att_zeta * quad.att_omega)}
 
 
 @functools.lru_cache(maxsize=64)
