@@ -278,3 +278,22 @@ def test_a_recorded_fleet_replays_with_each_body_at_its_radius(tmp_path):
     assert meta["r_uav"] == cfg.body_radii.tolist()
     gif = replay(path, tmp_path / "fleet.gif")
     assert Path(gif).stat().st_size > 0
+
+
+def test_fleet_labels_keep_the_order_and_sweep_cells_show_them():
+    from dwenv.config import fleet_label
+    from dwenv.sweep.spec import Cell
+
+    assert fleet_label([LARGE] * 20) == f"20 x {LARGE}"
+    assert fleet_label([LARGE] * 10 + [SMALL] * 10) == f"10 x {LARGE} + 10 x {SMALL}"
+    assert fleet_label([LARGE, SMALL] * 10) == f"10 x ({LARGE} + {SMALL})"
+    assert fleet_label([LARGE, LARGE, SMALL] * 5) == f"5 x (2 x {LARGE} + {SMALL})"
+    assert fleet_label([LARGE, SMALL, SMALL]) == f"{LARGE} + 2 x {SMALL}"
+    labels = []
+    for fleet in ({LARGE: 10, SMALL: 10}, {SMALL: 10, LARGE: 10}, [LARGE, SMALL] * 10):
+        cell = Cell("orca", "vehicle", {"vehicle": LARGE, "fleet": fleet}, {}, 1, 0)
+        label = cell.label()
+        assert not any(k.startswith("fleet.") for k in label)
+        labels.append(label["fleet"])
+    assert labels == [f"10 x {LARGE} + 10 x {SMALL}", f"10 x {SMALL} + 10 x {LARGE}",
+                      f"10 x ({LARGE} + {SMALL})"]

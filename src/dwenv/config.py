@@ -43,6 +43,26 @@ def _check_known(owner: str, values: dict, cls) -> None:
         raise ValueError(f"{owner}: unknown field(s) {bad}; allowed: {sorted(allowed)}")
 
 
+def fleet_label(fleet) -> str:
+    """A fleet's profiles, one per UAV, in a short text that keeps their order: runs of
+    one profile as ``count x name``, and a fleet that repeats a shorter pattern as that
+    pattern times its repeats: ``"20 x paper"``, ``"10 x crazyflie_large + 10 x
+    crazyflie"``, ``"10 x (crazyflie_large + crazyflie)"``."""
+    names = [get_vehicle(v).name for v in fleet]
+    n = len(names)
+    period = next(p for p in range(1, n + 1) if n % p == 0 and names == names[:p] * (n // p))
+    runs: list[list] = []
+    for name in names[:period]:
+        if runs and runs[-1][0] == name:
+            runs[-1][1] += 1
+        else:
+            runs.append([name, 1])
+    unit = " + ".join(name if c == 1 else f"{c} x {name}" for name, c in runs)
+    if period == n:
+        return unit
+    return f"{n // period} x " + (unit if len(runs) == 1 else f"({unit})")
+
+
 @dataclass(frozen=True)
 class RewardWeights:
     """Weights of the per-agent reward terms (docs/ENV.md, "Reward").
@@ -361,16 +381,11 @@ class EnvConfig:
     @property
     def vehicles_label(self) -> str:
         """What the UAVs fly, for a summary line: the vehicle's name, or a mixed fleet's
-        counts per profile in the order they first appear, with its reference:
+        :func:`fleet_label` with its reference:
         ``"10 x crazyflie_large + 10 x crazyflie (reference crazyflie_large)"``."""
         if self.fleet is None:
             return self.vehicle_profile.name
-        counts: dict[str, int] = {}
-        for v in self.fleet:
-            name = get_vehicle(v).name
-            counts[name] = counts.get(name, 0) + 1
-        parts = " + ".join(f"{c} x {name}" for name, c in counts.items())
-        return f"{parts} (reference {self.vehicle_profile.name})"
+        return f"{fleet_label(self.fleet)} (reference {self.vehicle_profile.name})"
 
     @functools.cached_property
     def body_radii(self) -> np.ndarray | None:

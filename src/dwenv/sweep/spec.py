@@ -83,9 +83,17 @@ class Cell:
                            config_record(self.config()), self.episodes, self.seed)
 
     def label(self) -> dict:
-        """The cell's varying settings, flat (``{"policy": ..., "r_alpha": ...}``)."""
-        return {"policy": self.policy, "planner_rule": self.planner_rule,
-                **flatten(self.overrides), **{f"planner.{k}": v for k, v in self.planner.items()}}
+        """The cell's varying settings, flat (``{"policy": ..., "r_alpha": ...}``); a
+        mixed fleet as one ``fleet`` entry, its :func:`~dwenv.config.fleet_label` (its
+        counts alone would not tell two orders of one mix apart)."""
+        over = flatten(self.overrides)
+        if self.overrides.get("fleet") is not None:
+            from dwenv.config import fleet_label
+
+            over = {k: v for k, v in over.items() if k != "fleet" and not k.startswith("fleet.")}
+            over["fleet"] = fleet_label(self.config().fleet)
+        return {"policy": self.policy, "planner_rule": self.planner_rule, **over,
+                **{f"planner.{k}": v for k, v in self.planner.items()}}
 
 
 @dataclass(frozen=True)
