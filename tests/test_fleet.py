@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import dwenv
-from dwenv.core import engine, neighbors, observation, reward
+from dwenv.core import engine, neighbors, observation
 from dwenv.core.neighbor_list import NeighborMemo
-from dwenv.physics import DownwashParams, QuadrotorParams, UAVState, downwash, jet_hits, step
+from dwenv.physics import DownwashParams, QuadrotorParams, UAVState, jet_hits, step
 from dwenv.physics.dynamics import fleet_dynamics, vehicle_dynamics
 from dwenv.physics.vehicles import get_vehicle
 
@@ -159,43 +159,6 @@ def test_proximity_and_jet_hits_of_a_fleet_equal_brute_force():
     within = rel[..., 0] ** 2 + rel[..., 1] ** 2 < reach
     np.testing.assert_array_equal(grid, below & within)
     assert not np.array_equal(grid, jet_hits(pos, rot, params))  # 2 r_uav for every pair
-
-
-def _all_pairs(monkeypatch):
-    for mod in (engine, reward, observation):
-        monkeypatch.setattr(mod, "GRID_FROM", 10**9)
-    monkeypatch.setattr(downwash, "GRID_FROM", 10**9)
-
-
-def _fly(cfg, steps, seed=0):
-    rng = np.random.default_rng(seed)
-    state = engine.reset(cfg, [np.random.default_rng(seed + k) for k in range(2)])
-    out = []
-    for _ in range(steps):
-        act = rng.uniform(-1, 1, size=(2, cfg.n_uavs, 3))
-        state, r, ev = engine.step(cfg, state, act)
-        out.append((state, r, ev, observation.observe(cfg, state)))
-    return out
-
-
-def test_a_large_mixed_fleet_steps_through_the_grid_as_through_all_pairs(monkeypatch):
-    cfg = dwenv.EnvConfig(scenario="swarm", scenario_params={"n": 120, "spacing": 0.3,
-                                                             "start": "cube", "goal": "wall",
-                                                             "jitter": 0.05},
-                          vehicle="paper", fleet=["paper", LARGE, SMALL] * 40, max_time=0.5,
-                          terminate_on_collision=False)
-    grid = _fly(cfg, 30)
-    _all_pairs(monkeypatch)
-    ref = _fly(cfg, 30)
-    n_pairs = 0
-    for (sg, rg, eg, og), (sa, ra, ea, oa) in zip(grid, ref, strict=True):
-        np.testing.assert_array_equal(sg.uav.pos, sa.uav.pos)
-        np.testing.assert_array_equal(sg.in_jet, sa.in_jet)
-        np.testing.assert_array_equal(eg.collision_pairs, ea.collision_pairs)
-        np.testing.assert_array_equal(rg, ra)
-        np.testing.assert_array_equal(og, oa)
-        n_pairs += len(eg.collision_pairs)
-    assert n_pairs > 0 and grid[-1][0].in_jet.any()
 
 
 def test_a_mixed_fleet_in_the_parallel_env_is_deterministic_and_observes_pair_radii():

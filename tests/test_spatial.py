@@ -28,14 +28,19 @@ def _fly(cfg, steps, seed=0):
     return out
 
 
-@pytest.mark.parametrize("shape, metric", [("sphere", "euclidean"), ("cylinder", "jet")])
-def test_env_steps_through_the_grid_equal_all_pairs(monkeypatch, shape, metric):
+MIXED = ("paper", "crazyflie_large", "crazyflie") * 50  # a mixed fleet: r_i + r_j pairs
+
+
+@pytest.mark.parametrize("shape, metric, fleet", [("sphere", "euclidean", None),
+                                                  ("cylinder", "jet", None),
+                                                  ("sphere", "euclidean", MIXED)])
+def test_env_steps_through_the_grid_equal_all_pairs(monkeypatch, shape, metric, fleet):
     # a dense swarm so that shapes overlap, bodies touch and jets hit
     cfg = dwenv.EnvConfig(scenario="swarm", scenario_params={"n": 150, "spacing": 0.35,
                                                              "start": "cube", "goal": "wall",
                                                              "jitter": 0.05},
                           shape=shape, r_alpha=0.5, neighbor_metric=metric, max_time=0.6,
-                          terminate_on_collision=False,
+                          terminate_on_collision=False, fleet=fleet,
                           reward={"shape": -1.0, "jet_column": -1.0})
     grid = _fly(cfg, 40)
     _all_pairs(monkeypatch)
