@@ -214,3 +214,16 @@ def test_explicit_starts_or_goals_that_touch_are_warned_of():
     cfg = dwenv.EnvConfig(start=[[0, 0, 1], [0, 1, 1]], goal=[[1, 0, 1], [1, 1, 1]])
     assert cfg.start == ((0.0, 0.0, 1.0), (0.0, 1.0, 1.0))  # plain floats, a readable repr
     assert type(cfg.start[0][0]) is float
+
+
+def test_touching_starts_of_a_large_fleet_are_found_by_the_envs_own_contact_test():
+    """From GRID_FROM UAVs the check is the env's grid contact test (no N x N arrays):
+    the first pair, and how many there are."""
+    g = np.stack(np.meshgrid(np.arange(10), np.arange(10), np.arange(2), indexing="ij"),
+                 axis=-1).reshape(-1, 3) * 0.5 + [0.0, 0.0, 1.0]
+    start = g.copy()
+    for k in (150, 10, 60):  # 0.1 m beside the next UAV in y: three touching pairs
+        start[k] = start[k + 2] - [0.0, 0.1, 0.0]
+    with pytest.warns(UserWarning, match=r"EnvConfig.start\[10\] = .* and start\[12\] = "
+                                         r".* touch .*\(3 such pairs\)"):
+        dwenv.EnvConfig(start=start, goal=g + [0.0, 0.0, 5.0])

@@ -28,12 +28,12 @@ from dwenv.validation import (
 )
 
 ACTION_TYPES = ("acceleration", "velocity")
-# the fields a mixed fleet takes from each UAV's profile (EnvConfig.fleet)
-_PER_VEHICLE = {"quad": ("tilt_max", "thrust_max_ratio", "att_omega", "att_zeta"),
-                "downwash_params": ("mass", "rotor_radius", "jet_efficiency", "jet_origin")}
 ARRIVAL_RULES = ("simultaneous", "latched")
 NEIGHBOR_METRICS = ("euclidean", "jet")
 RENDER_MODES = (None, "human", "rgb_array")
+# the fields a mixed fleet takes from each UAV's profile (EnvConfig.fleet)
+_PER_VEHICLE = {"quad": ("tilt_max", "thrust_max_ratio", "att_omega", "att_zeta"),
+                "downwash_params": ("mass", "rotor_radius", "jet_efficiency", "jet_origin")}
 
 
 def _check_known(owner: str, values: dict, cls) -> None:
@@ -314,18 +314,16 @@ class EnvConfig:
         two UAVs in contact at the start collide in the first step (a test may plant a
         collision so), and two goals in contact cannot both be reached (contact: within
         ``2 r_uav``, in a mixed fleet ``r_i + r_j``, sideways and ``body_height``
-        vertically)."""
+        vertically): the env's own contact test, through its grid from ``GRID_FROM``
+        UAVs (it was all pairs here, N x N x 3 floats: 600 MB at N = 5000)."""
+        from dwenv.core.engine import _collisions  # the env's own contact test
+
         r = self.body_radii
-        r2 = ((2.0 * self.downwash_params.r_uav) ** 2 if r is None
-              else (r[:, None] + r[None, :]) ** 2)
         for name in ("start", "goal"):
             p = np.asarray(getattr(self, name))
-            d = p[:, None, :] - p[None, :, :]
-            touch = (d[..., 0] ** 2 + d[..., 1] ** 2 < r2) & (
-                np.abs(d[..., 2]) < self.body_height)
-            i, j = np.nonzero(np.triu(touch, 1))
-            if i.size:
-                a, b = int(i[0]), int(j[0])
+            pairs = _collisions(self, p[None]) if len(p) >= 2 else np.zeros((0, 3), int)
+            if len(pairs):
+                a, b = int(pairs[0, 1]), int(pairs[0, 2])
                 what = ("they collide in the first step" if name == "start" else
                         "both cannot be reached without a collision")
                 reach = (f"2 r_uav = {2 * self.downwash_params.r_uav:g}" if r is None
@@ -334,7 +332,8 @@ class EnvConfig:
                     f"EnvConfig.{name}[{a}] = {p[a].tolist()} and {name}[{b}] = "
                     f"{p[b].tolist()} touch (closer than {reach} m sideways and body_height = "
                     f"{self.body_height:g} m vertically): {what}"
-                    + (f" ({i.size} such pairs)" if i.size > 1 else ""), stacklevel=3)
+                    + (f" ({len(pairs)} such pairs)" if len(pairs) > 1 else ""),
+                    stacklevel=3)
 
     def _fill_vehicle_defaults(self) -> None:
         """Size the physics for the vehicle: derive what is not given, check what is.
