@@ -260,3 +260,76 @@ def test_fleet_labels_keep_the_order_and_sweep_cells_show_them():
         labels.append(label["fleet"])
     assert labels == [f"10 x {LARGE} + 10 x {SMALL}", f"10 x {SMALL} + 10 x {LARGE}",
                       f"10 x ({LARGE} + {SMALL})"]
+
+
+def test_observe_size_appends_each_bodys_radius_and_changes_nothing_else():
+    fleet = ["paper", SMALL] * 10
+    base = dwenv.EnvConfig(vehicle="paper", fleet=fleet)
+    cfg = base.replace(observe_size=True)
+    assert observation.obs_dim(cfg) == 13 + 9 * 6 and observation.obs_dim(base) == 12 + 8 * 6
+    assert observation.self_features(cfg)[-1] == observation.neighbor_features(cfg)[-1] == "r_uav"
+    env = dwenv.parallel_env(config=cfg)
+    assert env.observation_space("uav_0").shape == (67,)
+    state = engine.reset(cfg, [np.random.default_rng(2)])
+    for _ in range(20):
+        state, _, _ = engine.step(cfg, state, np.random.default_rng(3).uniform(-1, 1, (1, 20, 3)))
+    got, want = observation.observe(cfg, state)[0], observation.observe(base, state)[0]
+    idx, valid = observation.observed_neighbors(cfg, state)
+    np.testing.assert_array_equal(got[:, :12], want[:, :12])
+    slots, ref = got[:, 13:].reshape(20, 6, 9), want[:, 12:].reshape(20, 6, 8)
+    np.testing.assert_array_equal(slots[..., :8], ref)
+    radii = cfg.body_radii.astype(np.float32)
+    np.testing.assert_array_equal(got[:, 12], radii)
+    np.testing.assert_array_equal(slots[..., 8], np.where(valid[0], radii[idx[0]], 0.0))
+    assert valid.any()  # the scene has neighbours
+    # a homogeneous fleet observes its one radius
+    one = dwenv.EnvConfig(observe_size=True)
+    assert (observation.observe(one, engine.reset(one, [np.random.default_rng(0)]))[0, :, 12]
+            == np.float32(0.15)).all()
+    with pytest.raises(ValueError, match="observe_size"):
+        dwenv.EnvConfig(observe_size="yes")
+
+
+def test_learned_models_keep_the_size_layout_they_were_trained_with():
+    import torch
+    from gymnasium import spaces
+
+    from dwenv.dagger import contact_weights
+    from dwenv.extractors import NeighborSets
+    from dwenv.learned import observation_options, observed_neighbors
+
+    assert observed_neighbors(13 + 9 * 6, False, size=True) == 6
+    assert observed_neighbors(13 + 9 * 6, False) is None  # no layout without sizes fits
+    assert observed_neighbors(12 + 8 * 6, False) == 6
+    args = {"n_neighbors": 6, "env": {"observe_size": True, "n_neighbors": 4}}
+    assert observation_options(args) == {"n_neighbors": 4, "observe_size": True}
+    ext = NeighborSets(spaces.Box(-1, 1, (13 + 9 * 4,)), n_neighbors=4, width=8, size=True)
+    obs = torch.zeros(2, 13 + 9 * 4)
+    obs[:, 13 + 7] = 1.0  # the first slot valid (its flag is the eighth of nine)
+    assert ext(obs).shape == (2, 13 + 16)
+    with pytest.raises(ValueError, match="not 12 own features and 4 neighbour slots of 8"):
+        NeighborSets(spaces.Box(-1, 1, (13 + 9 * 4,)), n_neighbors=4, width=8)
+    rows = np.zeros((2, 13 + 9 * 2), np.float32)
+    rows[0, 13 + 7] = 1.0  # row 0: a valid neighbour at 0 m
+    np.testing.assert_array_equal(contact_weights(rows, 2, 0.3, 5.0, size=True), [5.0, 1.0])
+
+
+def test_a_model_trained_observing_sizes_flies_a_fleet_that_does_not_ask_for_them():
+    import stable_baselines3 as sb3
+    import torch
+
+    from dwenv.evaluation import evaluate
+    from dwenv.learned import SB3Policy
+    from dwenv.sb3 import DownwashVecEnv
+
+    torch.set_num_threads(1)
+    cfg = dwenv.EnvConfig(vehicle=LARGE, fleet=[LARGE, SMALL] * 2, scenario="swap",
+                          scenario_params={"n": 4}, max_time=1.0, observe_size=True)
+    venv = DownwashVecEnv(cfg, n_envs=2)
+    model = sb3.PPO("MlpPolicy", venv, n_steps=16, batch_size=64, n_epochs=1, seed=0)
+    plain = cfg.replace(observe_size=False)
+    res = evaluate(SB3Policy(model, observation={"observe_size": True}), plain, episodes=2,
+                   progress=False)
+    assert res.aggregates["episodes"] == 2
+    with pytest.raises(ValueError, match="must match"):  # 13 + 9 K inputs read as 12 + 8 K
+        evaluate(SB3Policy(model), plain, episodes=1, progress=False)

@@ -166,6 +166,9 @@ class EnvConfig:
             UAV 0.8 m straight below counts as near as one 0.43 m beside: downwash reaches
             further down than sideways.
         sensing_range: Neighbours farther than this (3D distance) are masked out, m.
+        observe_size: Add each body's radius ``r_uav`` (m) to the observation: the last
+            feature of the own block and of each neighbour slot (docs/ENV.md,
+            "Observation"), so a policy can tell the vehicles of a mixed fleet apart.
         arrival_tol: A UAV is at its goal within this distance, m.
         arrival_rule: ``"latched"`` (default, as in every door and Table 1): success
             when every UAV has been at its goal at least once (a hovering UAV counts from
@@ -201,6 +204,7 @@ class EnvConfig:
     n_neighbors: int = 6
     neighbor_metric: Literal["euclidean", "jet"] = "euclidean"
     sensing_range: float = 3.0
+    observe_size: bool = False
     arrival_tol: float = 0.1
     arrival_rule: Literal["simultaneous", "latched"] = "latched"
     body_height: float = 0.05
@@ -230,7 +234,7 @@ class EnvConfig:
                      "velocity_gain", "sensing_range", "arrival_tol", "body_height"):
             check_positive(own, name, getattr(self, name))
         Shape(self.shape, self.r_alpha, self.h_alpha)  # validates shape kind
-        for name in ("downwash", "terminate_on_collision", "render_shapes"):
+        for name in ("downwash", "terminate_on_collision", "render_shapes", "observe_size"):
             check_bool(own, name, getattr(self, name))
         for name, lo in (("substeps", 1), ("action_repeat", 1), ("n_neighbors", 0),
                          ("render_trail", 0)):

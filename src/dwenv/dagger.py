@@ -101,22 +101,24 @@ def actor_mean(policy, obs):
 
 
 def contact_weights(obs: np.ndarray, n_neighbors: int, radius: float,
-                    weight: float) -> np.ndarray:
+                    weight: float, size: bool = False) -> np.ndarray:
     """Per-row sampling weights: ``weight`` for the rows whose nearest observed neighbour
     (a valid one, by its ``rel_x, rel_y, rel_z``) is within ``radius`` m, 1 for the rest.
 
     ``obs`` is ``(rows, obs_dim)`` in the layout of :func:`dwenv.core.observation.observe`
-    (12 own features, then 8 per neighbour, ``valid`` last)."""
+    (12 own features, then 8 per neighbour, ``valid`` the eighth; 13 and 9 with ``size``,
+    ``EnvConfig.observe_size``)."""
     if not (radius > 0 and weight > 0):
         raise ValueError(f"radius = {radius!r} and weight = {weight!r} must both be > 0")
-    want = 12 + 8 * n_neighbors
+    own_w, slot_w = 12 + size, 8 + size
+    want = own_w + slot_w * n_neighbors
     if obs.ndim != 2 or obs.shape[1] != want:
         raise ValueError(f"obs has shape {obs.shape}: expected (rows, {want}) for "
                          f"{n_neighbors} neighbours")
     w = np.ones(len(obs))
     if n_neighbors == 0:
         return w
-    nb = obs[:, 12:].reshape(len(obs), n_neighbors, 8)
+    nb = obs[:, own_w:].reshape(len(obs), n_neighbors, slot_w)
     d2 = np.einsum("rka,rka->rk", nb[..., :3], nb[..., :3], dtype=np.float64)
     near = ((d2 <= radius * radius) & (nb[..., 7] > 0)).any(axis=1)
     w[near] = weight

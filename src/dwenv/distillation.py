@@ -297,7 +297,8 @@ def _new_student(args: DistillArgs, train, config, obs: np.ndarray):
         from dwenv.extractors import NeighborSets
 
         kwargs.update(features_extractor_class=NeighborSets, features_extractor_kwargs={
-            "n_neighbors": config.n_neighbors, "width": args.set_width, **scaling})
+            "n_neighbors": config.n_neighbors, "width": args.set_width, **scaling,
+            **({"size": True} if config.observe_size else {})})
     elif args.standardize:
         from dwenv.extractors import Standardize
 
@@ -424,7 +425,8 @@ def main(argv=None, prog: str | None = None) -> int:
         if model is None:  # input scaling from the first fit's rows (prior ones included)
             model = _new_student(args, train, config, rows_x)
         weights = None if args.contact_weight == 1 else contact_weights(
-            rows_x, config.n_neighbors, args.contact_radius, args.contact_weight)
+            rows_x, config.n_neighbors, args.contact_radius, args.contact_weight,
+            size=config.observe_size)
         loss = fit_actor(model.policy, rows_x, np.concatenate(ys), args.updates_at(it),
                          schedule=args.lr_schedule,
                          seed=args.seed + it, batch_size=args.batch_size,

@@ -77,7 +77,7 @@ def handover_spec(args: dict | None) -> HandoverSpec | None:
     return model_entry(args, "handover", HandoverSpec.from_dict)
 
 
-OBSERVATION_FIELDS = ("n_neighbors", "neighbor_metric")
+OBSERVATION_FIELDS = ("n_neighbors", "neighbor_metric", "observe_size")
 """EnvConfig fields that shape what a model observes; a saved model keeps its own."""
 
 
@@ -92,15 +92,19 @@ def trained_action_repeat(args: dict | None) -> int:
 
 def observation_options(args: dict | None) -> dict:
     """The observation settings a model was trained with (``OBSERVATION_FIELDS`` found in
-    its training arguments)."""
-    return {k: args[k] for k in OBSERVATION_FIELDS if args and k in args}
+    its training arguments, and in their ``env`` overrides, which lie over them)."""
+    if not args:
+        return {}
+    env = args.get("env") or {}
+    return {k: env[k] if k in env else args[k] for k in OBSERVATION_FIELDS
+            if k in env or k in args}
 
 
-def observed_neighbors(actor_dim: int, residual: bool) -> int | None:
+def observed_neighbors(actor_dim: int, residual: bool, size: bool = False) -> int | None:
     """How many neighbours a network with ``actor_dim`` inputs observes (``None`` if the
-    size fits no observation layout)."""
-    k, rest = divmod(actor_dim - len(SELF_FEATURES) - (3 if residual else 0),
-                     len(NEIGHBOR_FEATURES))
+    size fits no observation layout); ``size``: the layout of ``observe_size``."""
+    k, rest = divmod(actor_dim - len(SELF_FEATURES) - size - (3 if residual else 0),
+                     len(NEIGHBOR_FEATURES) + size)
     return k if k >= 0 and not rest else None
 
 
@@ -232,7 +236,8 @@ class SB3Policy:
         if "n_neighbors" not in self.observation:
             # Models saved before the field was recorded: their input size says how many
             # neighbours they observe, so they fly under a config that observes others.
-            k = observed_neighbors(self._actor_dim(), residual is not None)
+            k = observed_neighbors(self._actor_dim(), residual is not None,
+                                   bool(self.observation.get("observe_size", False)))
             if k is not None:
                 self.observation["n_neighbors"] = k
         if action_repeat is not None:

@@ -18,12 +18,25 @@ NEIGHBOR_FEATURES = ("rel_x", "rel_y", "rel_z", "rel_vx", "rel_vy", "rel_vz", "i
 STATE_FEATURES = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "goal_x", "goal_y",
                   "goal_z", "dw_x", "dw_y", "dw_z")
 
+SIZE_FEATURE = "r_uav"  # EnvConfig.observe_size: last of the own block and of each slot
+
 # _observe_kernel writes this layout by position
 assert len(SELF_FEATURES) == 12 and len(NEIGHBOR_FEATURES) == 8
 
 
+def self_features(config: EnvConfig) -> tuple[str, ...]:
+    """The own block's features, in order (the body radius last with ``observe_size``)."""
+    return SELF_FEATURES + ((SIZE_FEATURE,) if config.observe_size else ())
+
+
+def neighbor_features(config: EnvConfig) -> tuple[str, ...]:
+    """One neighbour slot's features, in order (``valid`` eighth; the neighbour's body
+    radius after it with ``observe_size``)."""
+    return NEIGHBOR_FEATURES + ((SIZE_FEATURE,) if config.observe_size else ())
+
+
 def obs_dim(config: EnvConfig) -> int:
-    return len(SELF_FEATURES) + config.n_neighbors * len(NEIGHBOR_FEATURES)
+    return len(self_features(config)) + config.n_neighbors * len(neighbor_features(config))
 
 
 def state_dim(config: EnvConfig) -> int:
@@ -95,13 +108,18 @@ def neighbor_vertical_scale(config: EnvConfig) -> float:
 
 
 @numba.njit(cache=True)
-def _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, rot, hit_r2, radii, tilt, out):
+def _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, rot, hit_r2, radii, tilt, sizes,
+                    out):
     """Fill ``out (B, N, obs_dim)`` float32: the own block, then per neighbour slot its
     offset, relative velocity, whether this UAV lies in its jet (the hit test of
     :func:`~dwenv.physics.jet_hits`, for this pair only; a mixed fleet's pair radius
     with ``radii``) and 1, each times the slot's validity (computed in float64, then
-    rounded, as numpy would)."""
+    rounded, as numpy would). With ``sizes`` (``(N,)`` body radii, not empty) the own
+    block ends with the UAV's and each slot with its neighbour's (times the validity)."""
     n_batch, n, k = idx.shape
+    size = sizes.shape[0] > 0
+    own_w = 13 if size else 12
+    slot_w = 9 if size else 8
     for b in range(n_batch):
         for i in range(n):
             for a in range(3):
@@ -111,8 +129,10 @@ def _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, rot, hit_r2, radii,
             out[b, i, 6] = att[b, i, 0]
             out[b, i, 7] = att[b, i, 1]
             out[b, i, 11] = pos[b, i, 2]
+            if size:
+                out[b, i, 12] = sizes[i]
             for q in range(k):
-                c = 12 + 8 * q
+                c = own_w + slot_w * q
                 j = idx[b, i, q]  # 0 where not valid, and w = 0 (signed zeros as before)
                 ok = valid[b, i, q]
                 w = 1.0 if ok else 0.0
@@ -123,6 +143,8 @@ def _observe_kernel(pos, vel, goal, att, dw_lin, idx, valid, rot, hit_r2, radii,
                                        tilt)
                 out[b, i, c + 6] = (1.0 if hit else 0.0) * w
                 out[b, i, c + 7] = w
+                if size:
+                    out[b, i, c + 8] = sizes[j] * w
 
 
 def observed_neighbors(config: EnvConfig, state: EnvState):
@@ -146,8 +168,20 @@ def observe(config: EnvConfig, state: EnvState, neighbors=None) -> np.ndarray:
     idx, valid = observed_neighbors(config, state) if neighbors is None else neighbors
     radii, hit_r2 = hit_radii(jet, pos.shape[1], state.fleet)
     _observe_kernel(np.ascontiguousarray(pos), state.uav.vel, state.goal, state.uav.att,
-                    state.dw_lin, idx, valid, state.uav.rot, hit_r2, radii, jet.tilt, out)
+                    state.dw_lin, idx, valid, state.uav.rot, hit_r2, radii, jet.tilt,
+                    _sizes(config, pos.shape[1]), out)
     return out
+
+
+_NO_SIZES = np.zeros(0)
+
+
+def _sizes(config: EnvConfig, n: int) -> np.ndarray:
+    """The body radii the observation carries (``observe_size``), or none."""
+    if not config.observe_size:
+        return _NO_SIZES
+    radii = config.body_radii
+    return np.full(n, config.downwash_params.r_uav) if radii is None else radii
 
 
 def global_state(state: EnvState) -> np.ndarray:
