@@ -91,7 +91,11 @@ def test_fleet_config_is_normalised_and_checked():
         (dict(fleet={"paper": 3}), r"counts 3 UAVs: the scenario has 20"),
         (dict(fleet=["paper"] * 19), r"has 19 entries: the scenario has 20"),
         (dict(fleet=["paper"] * 19 + ["jumbo"]), r"fleet\[19\] = 'jumbo': must be a Vehicle"),
-        (dict(fleet={"paper": 20.5}), r"fleet\['paper'\] = 20.5: must be an integer >= 0"),
+        (dict(fleet={"paper": 20.5}), r"fleet\['paper'\] = 20.5: a share must be in \[0, 1\]"),
+        (dict(fleet={"paper": -1}), r"fleet\['paper'\] = -1: must be an integer >= 0"),
+        (dict(fleet={"paper": 0.5, SMALL: 0.4}), r"shares sum to 0.9, not 1"),
+        (dict(fleet={"paper": 0.5, SMALL: 10}), r"mixes counts \(integers\) and shares"),
+        (dict(fleet={"paper": float("nan")}), r"fleet\['paper'\] = nan: a share must be"),
         (dict(fleet="paper"), r"must be one vehicle profile per UAV"),
         (dict(fleet={SMALL: 20}), r"vehicle = 'paper' is not in the fleet \('crazyflie',\)"),
         (dict(vehicle=SMALL, fleet={SMALL: 20}, quad={"att_omega": 12.0}),
@@ -104,6 +108,29 @@ def test_fleet_config_is_normalised_and_checked():
     for kwargs, match in bad:
         with pytest.raises(ValueError, match=match):
             dwenv.EnvConfig(**kwargs)
+
+
+def test_fleet_shares_fit_any_fleet_size():
+    """{name: share}: floor(share N) each, the rest to the largest remainders (the earlier
+    profile on a tie), UAVs in the order given; the same fleet as the counts it resolves
+    to; one override carried across the sizes of a generalisation set."""
+    from dwenv.config import _fleet_counts
+    from dwenv.curriculum import paper_mix
+    from dwenv.overrides import build_config
+
+    assert _fleet_counts({LARGE: 0.5, SMALL: 0.5}, 10) == {LARGE: 5, SMALL: 5}
+    assert _fleet_counts({LARGE: 0.5, SMALL: 0.5}, 5) == {LARGE: 3, SMALL: 2}  # a tie
+    assert _fleet_counts({LARGE: 1 / 3, SMALL: 2 / 3}, 20) == {LARGE: 7, SMALL: 13}
+    assert _fleet_counts({LARGE: 0.1, SMALL: 0.2, "paper": 0.7}, 3) == {
+        LARGE: 0, SMALL: 1, "paper": 2}
+    assert _fleet_counts({LARGE: 1.0, SMALL: 0.0}, 7) == {LARGE: 7, SMALL: 0}
+    shares = dwenv.EnvConfig(vehicle=LARGE, fleet={LARGE: 0.5, SMALL: 0.5})
+    assert shares == dwenv.EnvConfig(vehicle=LARGE, fleet={LARGE: 10, SMALL: 10})
+    over = {"vehicle": LARGE, "fleet": {LARGE: 0.25, SMALL: 0.75}}
+    for n in (4, 10, 30):
+        cfg = build_config({}, {**paper_mix([n])[0], **over})
+        assert cfg.n_uavs == n and cfg.fleet.count(LARGE) == round(n / 4 + 0.01)
+        assert cfg.fleet == tuple(sorted(cfg.fleet, key=(LARGE, SMALL).index))
 
 
 def _pair(d, fleet, vehicle):
@@ -333,3 +360,36 @@ def test_a_model_trained_observing_sizes_flies_a_fleet_that_does_not_ask_for_the
     assert res.aggregates["episodes"] == 2
     with pytest.raises(ValueError, match="must match"):  # 13 + 9 K inputs read as 12 + 8 K
         evaluate(SB3Policy(model), plain, episodes=1, progress=False)
+
+
+def test_scenario_spacing_is_sized_for_the_largest_body():
+    """The paper and random scenarios' body distances that are not given are at least two
+    of the largest body's radii: a custom 0.21 m vehicle, alone or in a fleet, starts
+    with no two bodies touching; every built-in profile keeps the defaults; a
+    min_separation given is flown as given, with a warning when bodies may touch."""
+    big = dataclasses.replace(get_vehicle("paper"), name="big", rotor_radius=0.12)
+    assert big.r_uav == pytest.approx(0.21)
+    for vehicle in ("paper", SMALL, LARGE):
+        assert get_vehicle(vehicle).r_uav <= 0.15
+        sc = dwenv.EnvConfig(vehicle=vehicle).scenario_obj
+        assert (sc.min_separation, sc.jet_clearance) == (0.3, 0.3)
+        assert dwenv.EnvConfig(vehicle=vehicle, scenario="random").scenario_obj.min_separation == 0.4
+    for kwargs in (dict(vehicle=big), dict(vehicle="paper", fleet={"paper": 0.5, big: 0.5})):
+        cfg = dwenv.EnvConfig(**kwargs)
+        sc = cfg.scenario_obj
+        assert (sc.min_separation, sc.jet_clearance) == (2 * big.r_uav,) * 2
+        assert dwenv.EnvConfig(scenario="random", **kwargs).scenario_obj.min_separation == (
+            2 * big.r_uav)
+        for seed in range(5):
+            state = engine.reset(cfg, [np.random.default_rng(seed)])
+            assert len(engine._collisions(cfg, state.uav.pos)) == 0
+            p = state.uav.pos[0]
+            h = np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1)
+            assert h[np.triu_indices(len(p), 1)].min() >= 2 * big.r_uav
+    with pytest.warns(UserWarning, match=r"min_separation = 0.3 is below .* \(0.42 m\)"):
+        cfg = dwenv.EnvConfig(vehicle=big, scenario_params={"min_separation": 0.3})
+    assert (cfg.scenario_obj.min_separation, cfg.scenario_obj.jet_clearance) == (0.3, 0.42)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a jet clearance given is a choice, not a contact
+        cfg = dwenv.EnvConfig(vehicle=big, scenario_params={"jet_clearance": 0.0})
+    assert (cfg.scenario_obj.min_separation, cfg.scenario_obj.jet_clearance) == (0.42, 0.0)

@@ -63,6 +63,51 @@ def fleet_label(fleet) -> str:
     return f"{n // period} x " + (unit if len(runs) == 1 else f"({unit})")
 
 
+def _fleet_counts(fleet: dict, n: int, own: str = "EnvConfig") -> dict:
+    """How many of ``n`` UAVs fly each profile of a ``{name: count}`` or ``{name: share}``
+    fleet, in the order given. Counts are integers summing to ``n``; shares are floats in
+    [0, 1] summing to 1, which fit any fleet size: each profile gets ``floor(share n)``
+    UAVs and the UAVs left over go one each to the largest remainders (the earlier
+    profile first on a tie), so ``{"a": 0.5, "b": 0.5}`` is 5 + 5 at N = 10 and 3 + 2 at
+    N = 5. One dict holds counts or shares, not both."""
+    def is_count(v):
+        return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+    def is_share(v):
+        return isinstance(v, (float, np.floating))
+
+    values = list(fleet.values())
+    if values and all(is_share(v) for v in values):
+        for name, share in fleet.items():
+            if not (math.isfinite(share) and 0.0 <= share <= 1.0):
+                raise ValueError(f"{own}.fleet[{name!r}] = {share!r}: a share must be in "
+                                 "[0, 1]")
+        total = math.fsum(values)
+        if abs(total - 1.0) > 1e-9:
+            raise ValueError(f"{own}.fleet = {fleet!r}: shares sum to {total:g}, not 1")
+        exact = [share * n for share in values]
+        counts = [math.floor(x + 1e-9) for x in exact]
+        left = n - sum(counts)
+        order = sorted(range(len(values)), key=lambda k: (-(exact[k] - counts[k]), k))
+        for k in order[:left]:
+            counts[k] += 1
+        return dict(zip(fleet, counts, strict=True))
+    if any(is_share(v) for v in values) and any(is_count(v) for v in values):
+        raise ValueError(f"{own}.fleet = {fleet!r} mixes counts (integers) and shares "
+                         "(floats): give every profile a count, summing to the fleet size, "
+                         "or a share, summing to 1")
+    for name, count in fleet.items():
+        if not (is_count(count) and count >= 0):
+            raise ValueError(f"{own}.fleet[{name!r}] = {count!r}: must be an integer >= 0 "
+                             "(a count of UAVs; or give every profile a float share, "
+                             "summing to 1)")
+    total = sum(int(c) for c in values)
+    if total != n:
+        raise ValueError(f"{own}.fleet = {fleet!r} counts {total} UAVs: the scenario has {n}"
+                         " (shares, floats summing to 1, fit any fleet size)")
+    return {name: int(count) for name, count in fleet.items()}
+
+
 @dataclass(frozen=True)
 class RewardWeights:
     """Weights of the per-agent reward terms (docs/ENV.md, "Reward").
@@ -128,8 +173,10 @@ class EnvConfig:
             mass, response and jet constants (docs/MODEL.md, "Vehicle profiles").
         fleet: A mixed fleet (docs/ENV.md, "Mixed fleets"): one vehicle profile per UAV,
             as a sequence of ``n_uavs`` names or :class:`~dwenv.physics.vehicles.Vehicle`
-            objects, or as ``{name: count}`` (counts summing to ``n_uavs``, UAVs in the
-            order given). Each UAV flies its own profile's size, mass, tilt limit,
+            objects, as ``{name: count}`` (counts summing to ``n_uavs``), or as
+            ``{name: share}`` (floats summing to 1, which fit any fleet size: largest
+            remainders; see ``_fleet_counts``); UAVs in the order given. Each UAV
+            flies its own profile's size, mass, tilt limit,
             thrust-to-weight ratio, attitude response and jet constants, and two bodies
             touch within ``r_i + r_j``. ``vehicle`` must be one of the fleet's profiles: it
             is the reference that sizes what the fleet shares (the jet column, the
@@ -255,6 +302,7 @@ class EnvConfig:
         # Build the scenario once so that bad scenario parameters fail here.
         object.__setattr__(self, "_scenario", self._build_scenario())
         self._check_fleet()
+        self._space_scenario_for_bodies()
         if self.start is not None:
             self._check_no_contact()
 
@@ -269,19 +317,11 @@ class EnvConfig:
         n = self.n_uavs
         fleet = self.fleet
         if isinstance(fleet, dict):
-            for name, count in fleet.items():
-                if not (isinstance(count, (int, np.integer)) and not isinstance(count, bool)
-                        and count >= 0):
-                    raise ValueError(f"{own}.fleet[{name!r}] = {count!r}: must be an integer "
-                                     ">= 0 (a count of UAVs)")
-            total = sum(int(c) for c in fleet.values())
-            if total != n:
-                raise ValueError(f"{own}.fleet = {fleet!r} counts {total} UAVs: the scenario "
-                                 f"has {n}")
-            fleet = [name for name, count in fleet.items() for _ in range(int(count))]
+            counts = _fleet_counts(fleet, n, own)
+            fleet = [name for name, count in counts.items() for _ in range(count)]
         elif isinstance(fleet, (str, Vehicle)) or not hasattr(fleet, "__len__"):
             raise ValueError(f"{own}.fleet = {fleet!r}: must be one vehicle profile per UAV "
-                             "(a list of names or Vehicles) or {name: count}")
+                             "(a list of names or Vehicles), {name: count} or {name: share}")
         elif len(fleet) != n:
             raise ValueError(f"{own}.fleet has {len(fleet)} entries: the scenario has {n} "
                              "UAVs (one profile per UAV)")
@@ -312,6 +352,33 @@ class EnvConfig:
             for v in profiles:
                 check_attitude_step(vehicle_dynamics(self.quad, v), self.dt, self.substeps,
                                     owner=f"{own} (fleet vehicle {v.name!r})")
+
+    def _space_scenario_for_bodies(self) -> None:
+        """A scenario's body distances (its ``BODY_SPACED`` fields: the ``paper`` scenario's
+        ``min_separation`` and ``jet_clearance``, the ``random`` one's ``min_separation``)
+        that ``scenario_params`` does not give are at least two of the largest body's radii
+        (``2 r_uav``; the largest of a mixed fleet), so that no two starts touch and none
+        starts in another's jet. The scenarios' defaults are sized for the paper vehicle
+        (0.3 m); every built-in profile fits them, so only a larger custom ``Vehicle``
+        changes them. A ``min_separation`` given below that is flown as given, with a
+        ``UserWarning`` (starts may touch)."""
+        names = getattr(type(self._scenario), "BODY_SPACED", ())
+        if not names:
+            return
+        radii = self.body_radii
+        need = 2.0 * (self.downwash_params.r_uav if radii is None else float(radii.max()))
+        fill = {name: need for name in names
+                if name not in self.scenario_params and getattr(self._scenario, name) < need}
+        if fill:
+            object.__setattr__(self, "_scenario",
+                               make_scenario(self.scenario, **self.scenario_params, **fill))
+        given = self.scenario_params.get("min_separation")
+        if "min_separation" in names and given is not None and given < need:
+            warnings.warn(
+                f"EnvConfig.scenario_params.min_separation = {given!r} is below two of the "
+                f"largest body's radii ({need:g} m): starts (and goals) may touch and "
+                "collide in the first step; leave it out to have it sized for the bodies",
+                stacklevel=3)
 
     def _check_no_contact(self) -> None:
         """Explicit starts, and goals, whose bodies touch are warned of (a UserWarning):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -59,6 +60,10 @@ class PaperScenario:
     jet_clearance: float = 0.3
     travel_depth: float = 1.0
     side: str = "x"
+
+    # distances that keep bodies apart: an env fills the ones it is not given with two of
+    # its largest body's radii where that is more (EnvConfig, docs/SCENARIOS.md)
+    BODY_SPACED: ClassVar[tuple[str, ...]] = ("min_separation", "jet_clearance")
 
     def __post_init__(self):
         _count(self, "n_hover", 0)
@@ -244,6 +249,8 @@ class RandomScenario:
     size: tuple[float, float, float] = (4.0, 4.0, 2.0)
     altitude: float = 0.5
     min_separation: float = 0.4
+
+    BODY_SPACED: ClassVar[tuple[str, ...]] = ("min_separation",)  # as PaperScenario's
 
     def __post_init__(self):
         _count(self, "n", 1)
