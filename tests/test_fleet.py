@@ -309,6 +309,15 @@ def test_observe_size_appends_each_bodys_radius_and_changes_nothing_else():
     np.testing.assert_array_equal(got[:, 12], radii)
     np.testing.assert_array_equal(slots[..., 8], np.where(valid[0], radii[idx[0]], 0.0))
     assert valid.any()  # the scene has neighbours
+    # the global state (env.state()): each UAV's 14 as before, then its radius
+    assert observation.state_dim(cfg) == 15 * 20 and observation.state_dim(base) == 14 * 20
+    assert env.state_space.shape == (300,) and observation.state_features(cfg)[-1] == "r_uav"
+    full = observation.global_state(state, cfg)[0].reshape(20, 15)
+    np.testing.assert_array_equal(full[:, :14],
+                                  observation.global_state(state, base)[0].reshape(20, 14))
+    np.testing.assert_array_equal(full[:, 14], radii)
+    env.reset(seed=0)
+    assert env.state().shape == (300,) and env.state()[14::15].tolist() == radii.tolist()
     # a homogeneous fleet observes its one radius
     one = dwenv.EnvConfig(observe_size=True)
     assert (observation.observe(one, engine.reset(one, [np.random.default_rng(0)]))[0, :, 12]

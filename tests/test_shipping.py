@@ -13,7 +13,13 @@ pytest.importorskip("stable_baselines3")
 from dwenv.models import MODELS_DIR  # noqa: E402
 from dwenv.sweep import run_sweep  # noqa: E402
 from dwenv.sweep.engine import check_worker  # noqa: E402
-from dwenv.sweep.shipping import materialise, model_digest, payload  # noqa: E402
+from dwenv.sweep.shipping import (  # noqa: E402
+    CACHE_MAX_AGE_S,
+    materialise,
+    model_digest,
+    payload,
+    prune,
+)
 from dwenv.sweep.store import read_lines  # noqa: E402
 
 BASE = {"scenario": "random", "scenario_params": {"n": 3}, "max_time": 1.0}
@@ -48,6 +54,32 @@ def test_a_model_file_ships_as_bytes_and_flies_the_same_from_the_cache(tmp_path)
     assert payload("ppo:ppo_paper4") is None and payload("orca") is None
     assert model_digest("ppo:ppo_paper4") == shipped["digest"]  # the same two files
     assert model_digest("orca") is None
+
+
+def test_the_model_cache_forgets_models_unused_for_a_week(tmp_path):
+    """Materialising a model marks its folder used and removes the cache's other model
+    folders unused for longer than CACHE_MAX_AGE_S; folders not named by a digest, and
+    those used within the week, stay."""
+    import os
+    import time
+
+    shipped = payload(f"ppo:{_model_copy(tmp_path / 'driver')}")
+    cache = tmp_path / "node" / "dwenv-models"
+    now = time.time()
+    old, recent, mine = ("a" * 64, "b" * 64, "not-a-model")
+    for name, age in ((old, CACHE_MAX_AGE_S + 60), (recent, CACHE_MAX_AGE_S - 60),
+                      (mine, 10 * CACHE_MAX_AGE_S), (shipped["digest"], 10 * CACHE_MAX_AGE_S)):
+        (cache / name).mkdir(parents=True)
+        (cache / name / "m.zip").write_bytes(b"x")
+        os.utime(cache / name, (now - age, now - age))
+    materialise(shipped, root=tmp_path / "node")
+    assert sorted(p.name for p in cache.iterdir()) == sorted([recent, mine, shipped["digest"]])
+    assert time.time() - (cache / shipped["digest"]).stat().st_mtime < 60  # marked used
+    assert (cache / shipped["digest"] / "m.zip").read_bytes() == shipped["files"]["m.zip"]
+    # prune on its own: a clock a week on removes every model folder but the one kept
+    assert prune(cache, keep=recent, now=now + 2 * CACHE_MAX_AGE_S) == [
+        cache / shipped["digest"]]
+    assert sorted(p.name for p in cache.iterdir()) == sorted([recent, mine])
 
 
 def test_a_resumed_sweep_refuses_cells_of_a_model_since_replaced(tmp_path):

@@ -214,10 +214,11 @@ class DownwashParallelEnv(ParallelEnv):
         ], strict=True))
 
     def state(self) -> np.ndarray:
-        """Global state: per UAV position, velocity, attitude, goal, downwash (14 each)."""
+        """Global state: per UAV position, velocity, attitude, goal, downwash (14 each; its
+        body radius 15th with ``observe_size``)."""
         if self._state is None:
             raise RuntimeError("state() called before reset(): call reset() first")
-        return _global_state(self._state)[0]
+        return _global_state(self._state, self.config)[0]
 
     @property
     def core_state(self):

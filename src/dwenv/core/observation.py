@@ -39,8 +39,14 @@ def obs_dim(config: EnvConfig) -> int:
     return len(self_features(config)) + config.n_neighbors * len(neighbor_features(config))
 
 
+def state_features(config: EnvConfig) -> tuple[str, ...]:
+    """One UAV's features in ``env.state()``, in order (its body radius last with
+    ``observe_size``)."""
+    return STATE_FEATURES + ((SIZE_FEATURE,) if config.observe_size else ())
+
+
 def state_dim(config: EnvConfig) -> int:
-    return config.n_uavs * len(STATE_FEATURES)
+    return config.n_uavs * len(state_features(config))
 
 
 def nearest_neighbors(pos: np.ndarray, k: int, sensing_range: float,
@@ -184,8 +190,14 @@ def _sizes(config: EnvConfig, n: int) -> np.ndarray:
     return np.full(n, config.downwash_params.r_uav) if radii is None else radii
 
 
-def global_state(state: EnvState) -> np.ndarray:
-    """``(B, N * 14)`` float32: every UAV's position, velocity, attitude, goal, downwash."""
-    s = np.concatenate([state.uav.pos, state.uav.vel, state.uav.att, state.goal, state.dw_lin],
-                       axis=-1)
+def global_state(state: EnvState, config: EnvConfig | None = None) -> np.ndarray:
+    """``(B, N * 14)`` float32: every UAV's position, velocity, attitude, goal, downwash;
+    ``(B, N * 15)`` with each body's radius after them where ``config.observe_size``."""
+    parts = [state.uav.pos, state.uav.vel, state.uav.att, state.goal, state.dw_lin]
+    if config is not None and config.observe_size:
+        b, n, _ = state.uav.pos.shape
+        radii = config.body_radii
+        r = np.full(n, config.downwash_params.r_uav) if radii is None else radii
+        parts.append(np.broadcast_to(r[None, :, None], (b, n, 1)))
+    s = np.concatenate(parts, axis=-1)
     return s.reshape(s.shape[0], -1).astype(np.float32)

@@ -18,10 +18,14 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
+import string
 import tempfile
+import time
 from pathlib import Path
 
 CACHE_DIR = "dwenv-models"  # under the system's temp folder, one folder a digest
+CACHE_MAX_AGE_S = 7 * 86400  # a model's folder unused for a week is removed
 
 
 def model_files(policy: str) -> dict[str, Path] | None:
@@ -84,8 +88,10 @@ def materialise(model: dict, root: str | os.PathLike | None = None) -> str:
     folder by default), once per digest, and return the ``ppo:`` name of its ``.zip``.
     Each file is written under a temporary name and moved into place, so workers that
     materialise the same model at once never read a half-written file."""
-    folder = Path(root or tempfile.gettempdir()) / CACHE_DIR / model["digest"]
+    cache = Path(root or tempfile.gettempdir()) / CACHE_DIR
+    folder = cache / model["digest"]
     folder.mkdir(parents=True, exist_ok=True)
+    os.utime(folder)  # used now: the pruning below (of any worker) keeps it
     for name, data in model["files"].items():
         target = folder / name
         if target.is_file() and target.stat().st_size == len(data):
@@ -94,4 +100,31 @@ def materialise(model: dict, root: str | os.PathLike | None = None) -> str:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         os.replace(tmp, target)
+    prune(cache, keep=model["digest"])
     return "ppo:" + str(folder / model["zip"])
+
+
+def _is_digest(name: str) -> bool:
+    return len(name) == 64 and set(name) <= set(string.hexdigits.lower())
+
+
+def prune(cache: str | os.PathLike, keep: str = "", now: float | None = None) -> list[Path]:
+    """Remove the model folders of ``cache`` that no worker has used (each chunk that
+    flies a model materialises it, which marks its folder's time) for
+    :data:`CACHE_MAX_AGE_S`, except
+    ``keep``; only folders named by a digest are touched. Returns those removed. A
+    model removed while unused for a week is written again from its payload when next
+    sent."""
+    now = time.time() if now is None else now
+    removed = []
+    for sub in Path(cache).iterdir():
+        if sub.name == keep or not _is_digest(sub.name) or not sub.is_dir():
+            continue
+        try:
+            if now - sub.stat().st_mtime <= CACHE_MAX_AGE_S:
+                continue
+        except FileNotFoundError:  # another worker pruned it first
+            continue
+        shutil.rmtree(sub, ignore_errors=True)
+        removed.append(sub)
+    return removed
