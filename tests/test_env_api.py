@@ -216,6 +216,57 @@ def test_explicit_starts_or_goals_that_touch_are_warned_of():
     assert type(cfg.start[0][0]) is float
 
 
+def test_reset_options_set_this_episodes_starts_and_goals():
+    """options={"start", "goal"}: that scene for one episode, the other part drawn as
+    without it (the generator advanced the same), checked as an explicit config's are;
+    an explicit config of the same scene flies the same floats; other keys are named."""
+    import warnings
+
+    kw = dict(scenario="swap", scenario_params={"n": 4}, max_time=2.0)
+    start = np.array([[0, 0, 1], [1, 0, 1], [2, 0, 1], [3, 0, 1.0]])
+    goal = start + [0.0, 2.0, 0.5]
+    env = dwenv.parallel_env(**kw)
+    env.reset(seed=1)
+    drawn = env.unwrapped._state
+    env.reset(seed=1, options={"start": start})
+    s = env.unwrapped._state
+    assert np.array_equal(s.start[0], start) and np.array_equal(s.goal, drawn.goal)
+    assert not s.hovering.any()
+    # the generator moves on as without options: the next episode is the same draw
+    env.reset(seed=1)
+    env.reset()
+    second = env.unwrapped._state.start.copy()
+    env.reset(seed=1, options={"start": start, "goal": goal})
+    env.reset()
+    assert np.array_equal(env.unwrapped._state.start, second)
+    # the same floats as an explicit config of that scene
+    acts = {a: np.array([0.3, -0.2, 0.1]) for a in env.possible_agents}
+    explicit = dwenv.parallel_env(start=start, goal=goal, max_time=2.0)
+    trajs = []
+    for e, options in ((env, {"start": start, "goal": goal}), (explicit, None)):
+        e.reset(seed=5, options=options)
+        trajs.append([e.step(acts)[0]["uav_2"] for _ in range(30)])
+    np.testing.assert_array_equal(np.array(trajs[0]), np.array(trajs[1]))
+    env.reset(options={"start": start, "goal": start})
+    assert env.unwrapped._state.hovering.all()  # goal == start: hovering
+    bad = [({"start": start[:3]}, r"options\['start'\] has shape \(3, 3\): expected \(4, 3\)"),
+           ({"goal": "x"}, r"options\['goal'\] = 'x': expected a \(4, 3\) array"),
+           ({"start": start - [0, 0, 2]}, r"start\[0\] = \[0.0, 0.0, -1.0\]: z must be >= 0"),
+           ({"goal": np.full((4, 3), np.nan)}, r"must be finite"),
+           ([1], r"reset options = \[1\]: must be a dict")]
+    for options, match in bad:
+        with pytest.raises(ValueError, match=match):
+            env.reset(options=options)
+    with pytest.warns(UserWarning, match=r"options\['start'\]\[0\] = .* and start\[1\] .* touch"):
+        env.reset(options={"start": start * [0.05, 1, 1]})
+    with pytest.warns(UserWarning, match=r"reset options \['seed_me'\] are not read"):
+        env.reset(options={"seed_me": 1})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env.reset(options={})
+        env.reset(options=None)
+
+
 def test_touching_starts_of_a_large_fleet_are_found_by_the_envs_own_contact_test():
     """From GRID_FROM UAVs the check is the env's grid contact test (no N x N arrays):
     the first pair, and how many there are."""

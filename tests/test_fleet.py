@@ -232,7 +232,8 @@ def test_a_mixed_fleet_passes_the_pettingzoo_api_test():
 
     cfg = dwenv.EnvConfig(vehicle=LARGE, fleet=[LARGE, SMALL] * 3, scenario="swap",
                           scenario_params={"n": 6})
-    parallel_api_test(dwenv.parallel_env(config=cfg), num_cycles=60)
+    with pytest.warns(UserWarning, match=r"reset options \['options'\] are not read"):
+        parallel_api_test(dwenv.parallel_env(config=cfg), num_cycles=60)
 
 
 def test_the_cli_flies_a_fleet_given_by_counts(tmp_path, capsys):

@@ -108,6 +108,34 @@ def _fleet_counts(fleet: dict, n: int, own: str = "EnvConfig") -> dict:
     return {name: int(count) for name, count in fleet.items()}
 
 
+def warn_touching(config, what: str, points: np.ndarray, starts: bool,
+                  stacklevel: int = 2) -> None:
+    """Warn (a UserWarning) where two of ``points`` (``(N, 3)``: starts if ``starts``, else
+    goals) put bodies in contact: two UAVs touching at the start collide in the first
+    step (a test may plant a collision so), and two goals in contact cannot both be
+    reached (contact: within ``2 r_uav``, in a mixed fleet ``r_i + r_j``, sideways and
+    ``body_height`` vertically). The env's own contact test, through its grid from
+    ``GRID_FROM`` UAVs (it was all pairs, N x N x 3 floats: 600 MB at N = 5000)."""
+    from dwenv.core.engine import _collisions  # the env's own contact test
+
+    p = np.asarray(points)
+    pairs = _collisions(config, p[None]) if len(p) >= 2 else np.zeros((0, 3), int)
+    if not len(pairs):
+        return
+    r = config.body_radii
+    a, b = int(pairs[0, 1]), int(pairs[0, 2])
+    short = "start" if starts else "goal"
+    outcome = ("they collide in the first step" if starts else
+               "both cannot be reached without a collision")
+    reach = (f"2 r_uav = {2 * config.downwash_params.r_uav:g}" if r is None
+             else f"r_{a} + r_{b} = {r[a] + r[b]:g}")
+    warnings.warn(
+        f"{what}[{a}] = {p[a].tolist()} and {short}[{b}] = {p[b].tolist()} touch (closer than "
+        f"{reach} m sideways and body_height = {config.body_height:g} m vertically): "
+        f"{outcome}" + (f" ({len(pairs)} such pairs)" if len(pairs) > 1 else ""),
+        stacklevel=stacklevel)
+
+
 @dataclass(frozen=True)
 class RewardWeights:
     """Weights of the per-agent reward terms (docs/ENV.md, "Reward").
@@ -381,30 +409,11 @@ class EnvConfig:
                 stacklevel=3)
 
     def _check_no_contact(self) -> None:
-        """Explicit starts, and goals, whose bodies touch are warned of (a UserWarning):
-        two UAVs in contact at the start collide in the first step (a test may plant a
-        collision so), and two goals in contact cannot both be reached (contact: within
-        ``2 r_uav``, in a mixed fleet ``r_i + r_j``, sideways and ``body_height``
-        vertically): the env's own contact test, through its grid from ``GRID_FROM``
-        UAVs (it was all pairs here, N x N x 3 floats: 600 MB at N = 5000)."""
-        from dwenv.core.engine import _collisions  # the env's own contact test
-
-        r = self.body_radii
+        """Explicit starts, and goals, whose bodies touch are warned of
+        (:func:`warn_touching`)."""
         for name in ("start", "goal"):
-            p = np.asarray(getattr(self, name))
-            pairs = _collisions(self, p[None]) if len(p) >= 2 else np.zeros((0, 3), int)
-            if len(pairs):
-                a, b = int(pairs[0, 1]), int(pairs[0, 2])
-                what = ("they collide in the first step" if name == "start" else
-                        "both cannot be reached without a collision")
-                reach = (f"2 r_uav = {2 * self.downwash_params.r_uav:g}" if r is None
-                         else f"r_{a} + r_{b} = {r[a] + r[b]:g}")
-                warnings.warn(
-                    f"EnvConfig.{name}[{a}] = {p[a].tolist()} and {name}[{b}] = "
-                    f"{p[b].tolist()} touch (closer than {reach} m sideways and body_height = "
-                    f"{self.body_height:g} m vertically): {what}"
-                    + (f" ({len(pairs)} such pairs)" if len(pairs) > 1 else ""),
-                    stacklevel=3)
+            warn_touching(self, f"EnvConfig.{name}", np.asarray(getattr(self, name)),
+                          name == "start", stacklevel=5)
 
     def _fill_vehicle_defaults(self) -> None:
         """Size the physics for the vehicle: derive what is not given, check what is.
