@@ -223,3 +223,33 @@ def test_an_episode_flown_alone_through_the_parallel_env_repeats_its_batch_recor
         shared = sorted(set(alone) & set(batch[k]))
         assert len(shared) >= 10 and "path_length" in shared
         assert {key: alone[key] for key in shared} == {key: batch[k][key] for key in shared}
+
+
+def test_set_options_gives_the_next_reset_a_scene_per_copy():
+    """SB3's set_options: a dict gives every copy that scene at the next reset only; a
+    list, one dict a slot, gives each copy its own (the N slots of a copy one scene);
+    copies given nothing draw as they would; slots of one copy that disagree are refused."""
+    venv = DownwashVecEnv(n_envs=3, scenario="swap", scenario_params={"n": 4})
+    start = np.array([[0, 0, 1], [1, 0, 1], [2, 0, 1], [3, 0, 1.0]])
+    venv.seed(7)
+    venv.reset()
+    drawn, drawn_goal = venv.core_state.start.copy(), venv.core_state.goal.copy()
+    venv.seed(7)
+    venv.set_options({"start": start})
+    venv.reset()
+    s = venv.core_state
+    assert (s.start == start).all() and np.array_equal(s.goal, drawn_goal)
+    venv.reset()  # the options were for that reset only
+    assert not (venv.core_state.start == start).all()
+    # one scene for copy 1's four slots; copies 0 and 2 draw as they would
+    opts = [{}] * 4 + [{"start": start + [0, 5, 0]}] * 4 + [{}] * 4
+    venv.seed(7)
+    venv.set_options(opts)
+    venv.reset()
+    s = venv.core_state
+    assert np.array_equal(s.start[1], start + [0, 5, 0])
+    assert np.array_equal(s.start[0], drawn[0]) and np.array_equal(s.start[2], drawn[2])
+    venv.set_options([{}] * 4 + [{"start": start}, {"start": start + 1}] + [{}] * 6)
+    with pytest.raises(ValueError, match=r"options of slot 5 differ from those of slot 4: "
+                                         r"the 4 slots of copy 1"):
+        venv.reset()

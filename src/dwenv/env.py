@@ -14,13 +14,12 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from dwenv.config import EnvConfig, warn_touching
+from dwenv.config import EnvConfig
 from dwenv.core import engine
 from dwenv.core.observation import global_state as _global_state
 from dwenv.core.observation import obs_dim, observe, state_dim
 from dwenv.core.reward import default_reward
 from dwenv.rendering.pacing import RealTimePacer
-from dwenv.scenarios import ExplicitScenario, ScenarioSample
 from dwenv.validation import check_seed
 
 
@@ -116,16 +115,13 @@ class DownwashParallelEnv(ParallelEnv):
         the other drawn as without it). Other option keys are not read (a warning says
         so: PettingZoo's api_test passes one)."""
         seed = check_seed("seed", seed)
-        scene = _scene_options(options)
+        scene = scene_options(options)
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(seed)
         if seed is not None:  # so that a loop of action_space(a).sample() repeats too
             for i, agent in enumerate(self.possible_agents):
                 self.action_space(agent).seed(seed + i)
-        if scene:
-            self._state = engine.initial_state(self.config, [self._scene(scene)])
-        else:
-            self._state = engine.reset(self.config, [self._rng])
+        self._state = engine.reset(self.config, [self._rng], [scene] if scene else None)
         self.agents = self.possible_agents[:]
         self._trail = [self._state.uav.pos[0].copy()] if self.render_mode else []
         obs = self._obs_dict()
@@ -163,35 +159,6 @@ class DownwashParallelEnv(ParallelEnv):
         if self.render_mode == "human" and self._pacer.due(float(s.t[0]), last=term or trunc):
             self.render()  # at real time: frames drawn at most render_fps, dropped when late
         return obs, rewards, terminations, truncations, infos
-
-    def _scene(self, given: dict) -> ScenarioSample:
-        """This episode's scene: the scenario's draw with ``given``'s start and goal laid
-        over it, checked as an explicit config's are; a UAV whose goal is its start then
-        hovers."""
-        drawn = self.config.scenario_obj.sample(self._rng)
-        n = self.config.n_uavs
-        arrays = {}
-        for name in ("start", "goal"):
-            if name not in given:
-                arrays[name] = drawn.start if name == "start" else drawn.goal
-                continue
-            try:
-                arr = np.asarray(given[name], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(f"reset options[{name!r}] = {given[name]!r}: expected a "
-                                 f"({n}, 3) array of positions, m") from None
-            if arr.shape != (n, 3):
-                raise ValueError(f"reset options[{name!r}] has shape {arr.shape}: expected "
-                                 f"({n}, 3), one position per UAV")
-            arrays[name] = arr
-        try:
-            scene = ExplicitScenario(start=arrays["start"], goal=arrays["goal"])
-        except ValueError as exc:
-            raise ValueError(f"reset options: {exc}") from None
-        for name in given:
-            warn_touching(self.config, f"reset options[{name!r}]", getattr(scene, name),
-                          name == "start", stacklevel=4)
-        return scene.sample(self._rng)
 
     def _action_array(self, actions: dict) -> np.ndarray:
         if not isinstance(actions, dict):
@@ -287,21 +254,19 @@ class DownwashParallelEnv(ParallelEnv):
             self._viewer = None
 
 
-SCENE_OPTIONS = ("start", "goal")  # what reset(options=...) reads
-
-
-def _scene_options(options) -> dict:
-    """The scene keys of ``reset``'s ``options``; a warning names any other key."""
+def scene_options(options, where: str = "reset options", stacklevel: int = 3) -> dict:
+    """The scene keys (``engine.SCENE_KEYS``) of a reset's ``options``; a warning names
+    any other key, which is not read."""
     if options is None:
         return {}
+    keys = engine.SCENE_KEYS
     if not isinstance(options, dict):
-        raise ValueError(f"reset options = {options!r}: must be a dict (keys "
-                         f"{SCENE_OPTIONS}) or None")
-    unread = sorted(str(k) for k in options if k not in SCENE_OPTIONS)
+        raise ValueError(f"{where} = {options!r}: must be a dict (keys {keys}) or None")
+    unread = sorted(str(k) for k in options if k not in keys)
     if unread:
-        warnings.warn(f"reset options {unread} are not read: dwenv reads {SCENE_OPTIONS} "
-                      "(this episode's starts and goals)", stacklevel=3)
-    return {k: options[k] for k in SCENE_OPTIONS if k in options}
+        warnings.warn(f"{where} {unread} are not read: dwenv reads {keys} (this episode's "
+                      "starts and goals)", stacklevel=stacklevel)
+    return {k: options[k] for k in keys if k in options}
 
 
 def raw_env(**kwargs) -> DownwashParallelEnv:

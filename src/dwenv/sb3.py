@@ -157,12 +157,38 @@ class DownwashVecEnv(VecEnv):
         if self._rngs is None or any(s is not None for s in seeds):
             self._rngs = [np.random.default_rng(s) for s in seeds]
         self._reset_seeds()
-        self._state = engine.reset(self.config, self._rngs)
+        scenes = self._scenes()
+        self._reset_options()
+        self._state = engine.reset(self.config, self._rngs, scenes)
         self._ep_return[:] = 0.0
         self._life_start[:] = 0
         if self._base is not None:
             self._base.reset(self.config, self._state)
         return self._flat(self._observe())
+
+    def _scenes(self) -> list[dict] | None:
+        """The scenes SB3's ``set_options`` gave for this reset, one per copy: the ``start``
+        and ``goal`` of its slots' options (``set_options(dict)`` gives every copy one;
+        a list, one dict a slot, must give the N slots of a copy the same scene or
+        nothing). Other keys are named in a warning. ``None``: every copy draws."""
+        from dwenv.env import scene_options
+
+        opts = getattr(self, "_options", None) or []
+        if not any(opts):
+            return None
+        n, scenes = self.n_uavs, []
+        for b in range(self.n_copies):
+            mine = opts[b * n:(b + 1) * n]
+            given = next((o for o in mine if o), {})
+            for k, o in enumerate(mine):
+                if o and not _same_options(o, given):
+                    raise ValueError(
+                        f"options of slot {b * n + k} differ from those of slot "
+                        f"{b * n + mine.index(given)}: the {n} slots of copy {b} are the UAVs "
+                        "of one episode and fly one scene (give them one options dict, or "
+                        "set_options(dict) for every copy)")
+            scenes.append(scene_options(given, where=f"options of copy {b}", stacklevel=5))
+        return scenes
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
@@ -285,3 +311,15 @@ class DownwashVecEnv(VecEnv):
     def core_state(self):
         """The batched core state (``n_envs`` episodes)."""
         return self._state
+
+
+def _same_options(a: dict, b: dict) -> bool:
+    """Whether two options dicts give the same keys and values (arrays by value)."""
+    if a is b:
+        return True
+    if a.keys() != b.keys():
+        return False
+    try:
+        return all(np.array_equal(np.asarray(a[k]), np.asarray(b[k])) for k in a)
+    except (TypeError, ValueError):
+        return all(a[k] == b[k] for k in a)

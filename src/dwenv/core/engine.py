@@ -67,10 +67,57 @@ def initial_state(config: EnvConfig, samples: list[ScenarioSample]) -> EnvState:
         neighbor_memo=NeighborMemo() if n >= GRID_FROM else None)
 
 
-def reset(config: EnvConfig, rngs: list[np.random.Generator]) -> EnvState:
-    """A fresh state with one episode per generator, each drawn from the scenario."""
-    scenario = config.scenario_obj
-    return initial_state(config, [scenario.sample(rng) for rng in rngs])
+def reset(config: EnvConfig, rngs: list[np.random.Generator],
+          scenes: list[dict] | None = None) -> EnvState:
+    """A fresh state with one episode per generator, each drawn from the scenario;
+    ``scenes``: per episode, the ``start`` and/or ``goal`` laid over its draw
+    (:func:`scene`; an empty dict: the draw as it is)."""
+    if scenes is None:
+        scenario = config.scenario_obj
+        return initial_state(config, [scenario.sample(rng) for rng in rngs])
+    return initial_state(config, [scene(config, rng, given)
+                                  for rng, given in zip(rngs, scenes, strict=True)])
+
+
+SCENE_KEYS = ("start", "goal")  # what a scene given at reset may set
+
+
+def scene(config: EnvConfig, rng: np.random.Generator, given: dict,
+          where: str = "reset options") -> ScenarioSample:
+    """The scenario's draw from ``rng`` with ``given``'s ``start`` and ``goal`` (``(N, 3)``
+    each, m) laid over it, checked as an explicit config's are (shape, finite, ``z >=
+    0``; touching bodies warned of). The scenario is drawn whatever is given, so ``rng``
+    moves on as it does without. Without either key: the draw itself. With one, a UAV
+    whose goal is its start hovers."""
+    from dwenv.config import warn_touching
+    from dwenv.scenarios import ExplicitScenario
+
+    drawn = config.scenario_obj.sample(rng)
+    if not any(k in given for k in SCENE_KEYS):
+        return drawn
+    n = config.n_uavs
+    arrays = {"start": drawn.start, "goal": drawn.goal}
+    for name in SCENE_KEYS:
+        if name not in given:
+            continue
+        try:
+            arr = np.asarray(given[name], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"{where}[{name!r}] = {given[name]!r}: expected a ({n}, 3) array "
+                             "of positions, m") from None
+        if arr.shape != (n, 3):
+            raise ValueError(f"{where}[{name!r}] has shape {arr.shape}: expected ({n}, 3), "
+                             "one position per UAV")
+        arrays[name] = arr
+    try:
+        explicit = ExplicitScenario(start=arrays["start"], goal=arrays["goal"])
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    for name in SCENE_KEYS:
+        if name in given:
+            warn_touching(config, f"{where}[{name!r}]", getattr(explicit, name),
+                          name == "start", stacklevel=6)  # the caller of env.reset
+    return explicit.sample(rng)
 
 
 def _min_separation(pos: np.ndarray) -> np.ndarray:
