@@ -47,7 +47,8 @@ def test_eval_outputs_are_strict_carry_config_and_episode_seeds(tmp_path, monkey
     assert data["config"]["downwash_params"]["force_model"] == "jet"
     assert "func" not in data["argv"]
     assert data["aggregates"]["transition_time_mean"] is None  # no success in 1 s: null
-    rows = list(csv.DictReader((folder / "eval_flocking_sphere_episodes.csv").open()))
+    rows = list(csv.DictReader(
+        (folder / "eval_flocking_sphere_episodes.csv").read_text().splitlines()))
     assert [int(r["seed"]) for r in rows] == [40, 41, 42]
     assert {int(r["base_seed"]) for r in rows} == {40}
 
@@ -67,7 +68,8 @@ def test_every_command_json_is_strict(tmp_path):
 def test_one_episode_of_an_eval_is_reflown_by_record(tmp_path, capsys):
     assert main(["eval", "--policy", "orca", "--scenario", "swap", "--episodes", "3", "--seed",
                  "7", "--max-time", "6", "--out", str(tmp_path)]) == 0
-    rows = list(csv.DictReader((tmp_path / "eval_orca_sphere_episodes.csv").open()))
+    rows = list(csv.DictReader(
+        (tmp_path / "eval_orca_sphere_episodes.csv").read_text().splitlines()))
     capsys.readouterr()
     row = rows[2]
     assert main(["record", "--policy", "orca", "--scenario", "swap", "--seed", row["seed"],

@@ -88,6 +88,7 @@ def test_a_killed_study_resumes(tmp_path):
         time.sleep(0.2)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
+    log.close()
     before = complete()
     assert 3 <= len(before) < 8, (tmp_path / "first.log").read_text()[-3000:]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
