@@ -7,7 +7,6 @@ by agent name are built only here. Full documentation: docs/ENV.md.
 from __future__ import annotations
 
 import functools
-import warnings
 
 import numpy as np
 from gymnasium import spaces
@@ -115,7 +114,7 @@ class DownwashParallelEnv(ParallelEnv):
         the other drawn as without it). Other option keys are not read (a warning says
         so: PettingZoo's api_test passes one)."""
         seed = check_seed("seed", seed)
-        scene = scene_options(options)
+        scene = engine.scene_options(options)
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(seed)
         if seed is not None:  # so that a loop of action_space(a).sample() repeats too
@@ -252,21 +251,6 @@ class DownwashParallelEnv(ParallelEnv):
         if self._viewer is not None:
             self._viewer.close()
             self._viewer = None
-
-
-def scene_options(options, where: str = "reset options", stacklevel: int = 3) -> dict:
-    """The scene keys (``engine.SCENE_KEYS``) of a reset's ``options``; a warning names
-    any other key, which is not read."""
-    if options is None:
-        return {}
-    keys = engine.SCENE_KEYS
-    if not isinstance(options, dict):
-        raise ValueError(f"{where} = {options!r}: must be a dict (keys {keys}) or None")
-    unread = sorted(str(k) for k in options if k not in keys)
-    if unread:
-        warnings.warn(f"{where} {unread} are not read: dwenv reads {keys} (this episode's "
-                      "starts and goals)", stacklevel=stacklevel)
-    return {k: options[k] for k in keys if k in options}
 
 
 def raw_env(**kwargs) -> DownwashParallelEnv:

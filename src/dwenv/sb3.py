@@ -171,8 +171,6 @@ class DownwashVecEnv(VecEnv):
         and ``goal`` of its slots' options (``set_options(dict)`` gives every copy one;
         a list, one dict a slot, must give the N slots of a copy the same scene or
         nothing). Other keys are named in a warning. ``None``: every copy draws."""
-        from dwenv.env import scene_options
-
         opts = getattr(self, "_options", None) or []
         if not any(opts):
             return None
@@ -187,7 +185,7 @@ class DownwashVecEnv(VecEnv):
                         f"{b * n + mine.index(given)}: the {n} slots of copy {b} are the UAVs "
                         "of one episode and fly one scene (give them one options dict, or "
                         "set_options(dict) for every copy)")
-            scenes.append(scene_options(given, where=f"options of copy {b}", stacklevel=5))
+            scenes.append(engine.scene_options(given, where=f"options of copy {b}", stacklevel=5))
         return scenes
 
     def step_async(self, actions: np.ndarray) -> None:

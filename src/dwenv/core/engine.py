@@ -8,6 +8,7 @@ them again changes nothing until they are reset.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -80,6 +81,21 @@ def reset(config: EnvConfig, rngs: list[np.random.Generator],
 
 
 SCENE_KEYS = ("start", "goal")  # what a scene given at reset may set
+
+
+def scene_options(options, where: str = "reset options", stacklevel: int = 3) -> dict:
+    """The scene keys (:data:`SCENE_KEYS`) of a reset's ``options``; a warning names
+    any other key, which is not read."""
+    if options is None:
+        return {}
+    keys = SCENE_KEYS
+    if not isinstance(options, dict):
+        raise ValueError(f"{where} = {options!r}: must be a dict (keys {keys}) or None")
+    unread = sorted(str(k) for k in options if k not in keys)
+    if unread:
+        warnings.warn(f"{where} {unread} are not read: dwenv reads {keys} (this episode's "
+                      "starts and goals)", stacklevel=stacklevel)
+    return {k: options[k] for k in keys if k in options}
 
 
 def scene(config: EnvConfig, rng: np.random.Generator, given: dict,

@@ -196,8 +196,6 @@ def global_state(state: EnvState, config: EnvConfig | None = None) -> np.ndarray
     parts = [state.uav.pos, state.uav.vel, state.uav.att, state.goal, state.dw_lin]
     if config is not None and config.observe_size:
         b, n, _ = state.uav.pos.shape
-        radii = config.body_radii
-        r = np.full(n, config.downwash_params.r_uav) if radii is None else radii
-        parts.append(np.broadcast_to(r[None, :, None], (b, n, 1)))
+        parts.append(np.broadcast_to(_sizes(config, n)[None, :, None], (b, n, 1)))
     s = np.concatenate(parts, axis=-1)
     return s.reshape(s.shape[0], -1).astype(np.float32)
