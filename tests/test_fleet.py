@@ -288,6 +288,14 @@ def test_fleet_labels_keep_the_order_and_sweep_cells_show_them():
         labels.append(label["fleet"])
     assert labels == [f"10 x {LARGE} + 10 x {SMALL}", f"10 x {SMALL} + 10 x {LARGE}",
                       f"10 x ({LARGE} + {SMALL})"]
+    # shares in a spec's base fit every fleet size of its grid
+    from dwenv.sweep.spec import load_spec
+
+    spec = load_spec({"episodes": 1, "policies": ["orca"],
+                      "base": {"vehicle": LARGE, "fleet": {LARGE: 0.5, SMALL: 0.5}},
+                      "grid": {"scenario_params.n_hover": [2, 5], "scenario_params.n_travel": [3]}})
+    got = sorted((c.config().n_uavs, c.label()["fleet"]) for c in spec.expand())
+    assert got == [(5, f"3 x {LARGE} + 2 x {SMALL}"), (8, f"4 x {LARGE} + 4 x {SMALL}")]
 
 
 def test_observe_size_appends_each_bodys_radius_and_changes_nothing_else():
