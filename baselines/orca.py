@@ -15,6 +15,7 @@ import numpy as np
 
 from dwenv.baselines.orca_lp import solve
 from dwenv.baselines.orca_planes import cylinder_plane, sphere_plane
+from dwenv.config import PairColumns
 from dwenv.core.neighbors import GRID_FROM, knn_grid
 from dwenv.policy import PLANNER_RULES
 from dwenv.validation import (
@@ -78,11 +79,12 @@ class OrcaParams:
 
 @numba.njit(cache=True)
 def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_max,
-                 neighbor_dist, max_neighbors, jet_r, jet_h, given, given_idx, given_count,
-                 arrived, lead, out, feasible):
+                 neighbor_dist, max_neighbors, jet_r, jet_h, pair_kind, pair_r, pair_h,
+                 pair_off, given, given_idx, given_count, arrived, lead, out, feasible):
     n_batch, n_uav = pos.shape[0], pos.shape[1]
     k = max_neighbors
-    column = jet_r > 0.0
+    pairs = pair_kind.shape[0] > 0  # a mixed fleet's column per pair of vehicles
+    column = jet_r > 0.0 or pairs
     idx = np.zeros((n_uav, max(k, 1)), dtype=np.int64)
     count = np.zeros(n_uav, dtype=np.int64)
     q = np.empty((2 * max(k, 1), 3))
@@ -110,7 +112,11 @@ def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_ma
                 else:
                     sphere_plane(px, py, pz, vx, vy, vz, radius, inv_tau, inv_dt, ax, ay, az,
                                  q, nrm, s)
-                if column:
+                if pairs:
+                    ki, kj = pair_kind[i], pair_kind[j]
+                    cylinder_plane(px, py, pz - pair_off[ki, kj], vx, vy, vz, pair_r[ki, kj],
+                                   pair_h[ki, kj], inv_tau, inv_dt, ax, ay, az, q, nrm, m + s)
+                elif column:
                     cylinder_plane(px, py, pz, vx, vy, vz, jet_r, jet_h, inv_tau, inv_dt,
                                    ax, ay, az, q, nrm, m + s)
                 if lead >= 0.0 and arrived[b, i] != arrived[b, j]:
@@ -148,7 +154,9 @@ def orca_velocities(pos, vel, pref, shape, v_max: float, tau: float, dt: float,
         dt: Horizon within which a pair already inside its region leaves it, s (RVO2
             uses the time step).
         column: A second cylinder :class:`~dwenv.shapes.Shape` to keep neighbours out
-            of as well (the jet column), or ``None``.
+            of as well (the jet column), a mixed fleet's
+            :class:`~dwenv.config.PairColumns` (one such cylinder per pair of vehicles,
+            offset vertically: deeper below a heavy UAV), or ``None``.
         memo: A :class:`~dwenv.core.neighbor_list.NeighborMemo` (the state's) whose
             lists, kept across steps, find the neighbours from ``GRID_FROM`` UAVs on:
             the same neighbours, at less cost.
@@ -176,13 +184,23 @@ def orca_velocities(pos, vel, pref, shape, v_max: float, tau: float, dt: float,
                          f"{pos.shape[:2]}")
     arr = (np.zeros((1, 1), dtype=np.bool_) if arrived is None
            else np.ascontiguousarray(arrived, dtype=np.bool_))
+    no_pairs = np.zeros((0, 0))
+    if isinstance(column, PairColumns):
+        if column.kind.shape != (n,):
+            raise ValueError(f"orca_velocities: the pair columns are for {column.kind.shape[0]}"
+                             f" UAVs: expected {n}")
+        tables = (column.kind, column.radius, column.half_height, column.offset)
+        jet_r = jet_h = 0.0
+    else:
+        tables = (np.zeros(0, dtype=np.int64), no_pairs, no_pairs, no_pairs)
+        jet_r = 0.0 if column is None else float(column.r_alpha)
+        jet_h = 0.0 if column is None else float(column.half_height)
     _orca_kernel(pos, np.ascontiguousarray(vel, dtype=np.float64),
                  np.ascontiguousarray(pref, dtype=np.float64), float(shape.r_alpha),
                  float(shape.half_height), shape.kind == "cylinder", 1.0 / tau, 1.0 / dt,
-                 float(v_max), float(neighbor_dist), int(max_neighbors),
-                 0.0 if column is None else float(column.r_alpha),
-                 0.0 if column is None else float(column.half_height), given, idx, count,
-                 arr, -1.0 if arrived_share is None else float(arrived_share), out, feasible)
+                 float(v_max), float(neighbor_dist), int(max_neighbors), jet_r, jet_h,
+                 *tables, given, idx, count, arr,
+                 -1.0 if arrived_share is None else float(arrived_share), out, feasible)
     return out, feasible
 
 
@@ -239,7 +257,9 @@ class OrcaPolicy:
             basis = self._planned
         tau = self.tau(config)
         overlap_dt = tau if p.overlap_horizon == "tau" else config.action_dt
-        column = config.jet_column if p.jet_column else None
+        column = None
+        if p.jet_column:  # a mixed fleet's per pair of vehicles
+            column = config.pair_jet_columns or config.jet_column
         new, feasible = orca_velocities(pos, basis, pref, config.interaction, config.v_max,
                                         tau, overlap_dt, p.neighbor_dist, p.max_neighbors,
                                         column, state.neighbor_memo,

@@ -411,3 +411,60 @@ def test_scenario_spacing_is_sized_for_the_largest_body():
         warnings.simplefilter("error")  # a jet clearance given is a choice, not a contact
         cfg = dwenv.EnvConfig(vehicle=big, scenario_params={"jet_clearance": 0.0})
     assert (cfg.scenario_obj.min_separation, cfg.scenario_obj.jet_clearance) == (0.42, 0.0)
+
+
+def test_pair_jet_columns_follow_how_deep_each_vehicles_jet_reaches_the_other():
+    """A mixed fleet's jet column per pair of vehicles: R[a, b] is where a's centred jet
+    pushes b at a_max (the physics kernel's own push), floored at r_a + r_b; the region
+    spans R[a, b] below to R[b, a] above, the same set from either side; one vehicle's
+    own pair is its jet_column; a fleet of one vehicle keeps jet_column."""
+    from dwenv.physics.downwash import downwash_effect, pair_reach
+    from dwenv.physics.jet import jet_reach
+
+    cfg = dwenv.EnvConfig(vehicle="paper", fleet={"paper": 0.5, LARGE: 0.5})
+    pc = cfg.pair_jet_columns
+    assert pc.names == ("paper", LARGE) and pc.kind.tolist() == [0] * 10 + [1] * 10
+    heavy, light = get_vehicle("paper"), get_vehicle(LARGE)
+    deep = pair_reach(cfg.downwash_params, heavy, light, cfg.a_max, cfg.quad.g)
+    assert pc.reach[0, 1] == deep and 2.5 < deep < 3.2  # 1 kg over 67 g: 2.83 m
+    assert pc.reach[1, 0] == heavy.r_uav + light.r_uav  # 67 g over 1 kg: the floor
+    for gap, stronger in ((deep * 0.999, True), (deep * 1.001, False)):
+        lin, _ = downwash_effect([[0, 0, gap], [0, 0, 0]], np.broadcast_to(np.eye(3), (2, 3, 3)),
+                                 [cfg.quad.g, 0.0], cfg.downwash_params, vehicles=[heavy, light])
+        assert (np.linalg.norm(lin[1]) > cfg.a_max) == stronger
+    np.testing.assert_array_equal(pc.radius, pc.radius.T)
+    np.testing.assert_array_equal(pc.half_height, pc.half_height.T)
+    np.testing.assert_array_equal(pc.offset, -pc.offset.T)
+    # the offset of the light one from the heavy one: from 2.83 m below to 0.24 m above
+    assert pc.offset[0, 1] - pc.half_height[0, 1] == pytest.approx(-deep)
+    assert pc.offset[0, 1] + pc.half_height[0, 1] == pytest.approx(heavy.r_uav + light.r_uav)
+    for k, name in enumerate(pc.names):  # one vehicle's own pair: its jet_column
+        own = dwenv.EnvConfig(vehicle=name).jet_column
+        assert (pc.radius[k, k], pc.half_height[k, k], pc.offset[k, k]) == (
+            own.r_alpha, own.half_height, 0.0)
+    assert dwenv.EnvConfig(vehicle=SMALL, fleet={SMALL: 20}).pair_jet_columns is None
+    assert dwenv.EnvConfig().pair_jet_columns is None
+    bounded = DownwashParams.for_vehicle(heavy).__class__(
+        **{**dataclasses.asdict(DownwashParams.for_vehicle(heavy)), "force_model": "bounded"})
+    assert pair_reach(bounded, heavy, heavy, 5.0, 9.81) == pytest.approx(
+        jet_reach(bounded, 5.0, 9.81), abs=2e-6)
+
+
+def test_orca_jet_keeps_a_light_uav_out_of_a_heavy_ones_deep_column():
+    """A Crazyflie crossing 1 m under a hovering 1 kg UAV: the reference's column (0.3 m
+    tall) lets it pass straight under, into a 15 m/s^2 push; its pair's column (2.83 m
+    below the heavy one) turns it aside."""
+    from dwenv.evaluation import evaluate
+    from dwenv.policy import make_policy
+
+    kw = dict(vehicle="paper", fleet=["paper", LARGE], start=[[0, 0, 2.5], [-2, 0.05, 1.5]],
+              goal=[[0, 0, 2.5], [2, 0.05, 1.5]], max_time=10.0)
+    peaks = []
+    for pairs in (True, False):
+        cfg = dwenv.EnvConfig(**kw)
+        if not pairs:
+            cfg.__dict__["pair_jet_columns"] = None  # the reference vehicle's column
+        rec = evaluate(make_policy("orca_jet"), cfg, 1, 0, progress=False).records[0]
+        assert rec["success"] and rec["collisions"] == 0
+        peaks.append(rec["dw_peak"])
+    assert peaks[0] < 0.5 and peaks[1] > 10.0

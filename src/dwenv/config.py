@@ -136,6 +136,22 @@ def warn_touching(config, what: str, points: np.ndarray, starts: bool,
         stacklevel=stacklevel)
 
 
+@dataclass(frozen=True, eq=False)
+class PairColumns:
+    """Jet columns per pair of a mixed fleet's vehicles (:attr:`EnvConfig.pair_jet_columns`):
+    ``kind`` ``(N,)`` each UAV's vehicle (an index into ``names``); ``(K, K)`` tables,
+    row the UAV planning, column the neighbour: ``radius``, ``half_height`` and
+    ``offset`` (the centre's height above the UAV) of the cylinder the neighbour's
+    offset stays out of, and ``reach[a, b]``, how deep a's jet reaches b, m."""
+
+    kind: np.ndarray
+    radius: np.ndarray
+    half_height: np.ndarray
+    offset: np.ndarray
+    reach: np.ndarray
+    names: tuple[str, ...]
+
+
 @dataclass(frozen=True)
 class RewardWeights:
     """Weights of the per-agent reward terms (docs/ENV.md, "Reward").
@@ -519,6 +535,46 @@ class EnvConfig:
         p = self.downwash_params
         reach = jet_reach(p, self.a_max, self.quad.g)
         return Shape("cylinder", r_alpha=3.0 * p.r_uav, h_alpha=2.0 * max(reach, 2.0 * p.r_uav))
+
+    @functools.cached_property
+    def pair_jet_columns(self) -> PairColumns | None:
+        """A mixed fleet's jet column for each pair of its vehicles (``orca_jet`` flies
+        it); ``None`` for a fleet of one vehicle, which keeps :attr:`jet_column`.
+
+        For UAVs of vehicles a and b, ``R[a, b]`` is how deep below an a its centred jet
+        pushes a b harder than ``a_max`` at hover (:func:`dwenv.physics.downwash.
+        pair_reach`), at least ``r_a + r_b``: a heavy UAV's jet reaches a light one much
+        deeper than the light one's reaches it (1 kg over 67 g: 2.83 m under the measured
+        jet; 67 g over 1 kg: none). The region the offset of b from a, ``pos_b - pos_a``,
+        stays out of is an upright cylinder of radius ``1.5 (r_a + r_b)`` from ``R[a, b]``
+        below to ``R[b, a]`` above: half-height ``(R[a, b] + R[b, a]) / 2``, centred
+        ``(R[b, a] - R[a, b]) / 2`` above a. Seen from b it is the same set mirrored, so
+        ORCA's reciprocity holds; for two UAVs of one vehicle it is :attr:`jet_column`
+        (radius 3 r_uav, half-height ``max(jet_reach(a_max), 2 r_uav)``, no offset)."""
+        if self.fleet is None:
+            return None
+        from dwenv.physics.downwash import pair_reach
+
+        profiles = list(dict.fromkeys(get_vehicle(v) for v in self.fleet))
+        if len(profiles) < 2:
+            return None
+        index = {v: k for k, v in enumerate(profiles)}
+        kind = np.array([index[get_vehicle(v)] for v in self.fleet], dtype=np.int64)
+        k = len(profiles)
+        reach = np.empty((k, k))
+        radius = np.empty((k, k))
+        for a, va in enumerate(profiles):
+            for b, vb in enumerate(profiles):
+                contact = va.r_uav + vb.r_uav
+                reach[a, b] = max(pair_reach(self.downwash_params, va, vb, self.a_max,
+                                             self.quad.g), contact)
+                radius[a, b] = 3.0 * contact / 2.0  # 3 r_uav exactly for one vehicle
+        half = 0.5 * (reach + reach.T)
+        offset = 0.5 * (reach.T - reach)
+        for arr in (kind, radius, half, offset, reach):
+            arr.setflags(write=False)
+        return PairColumns(kind=kind, radius=radius, half_height=half, offset=offset,
+                           reach=reach, names=tuple(v.name for v in profiles))
 
     @functools.cached_property
     def strong_downwash(self) -> bool:

@@ -699,3 +699,39 @@ def _fleet_cache(params: DownwashParams, n_uav: int,
     for a in arrays.values():
         a.setflags(write=False)
     return arrays
+
+
+def pair_reach(params: DownwashParams, source: str | Vehicle, victim: str | Vehicle,
+               accel: float, thrust_per_mass: float) -> float:
+    """Vertical gap (m) below a ``source`` UAV within which its centred jet pushes a
+    ``victim`` of another vehicle harder than ``accel`` (m/s^2): :func:`jet_reach` for a
+    pair of two profiles, found by bisection on this module's own kernel (two UAVs,
+    level, the source at ``T/m = thrust_per_mass``, the victim's thrust irrelevant), so
+    under every force model and with each profile's size, mass and jet constants as a
+    mixed fleet flies them. 0 when even a 1 mm gap is weaker than ``accel``; at most
+    50 m. The push falls with the gap (as :func:`jet_reach` assumes)."""
+    if not (accel > 0 and thrust_per_mass >= 0):
+        raise ValueError(f"accel = {accel!r} must be > 0 and thrust_per_mass = "
+                         f"{thrust_per_mass!r} >= 0")
+    vehicles = (source, victim)
+    rot = np.broadcast_to(np.eye(3), (2, 3, 3))
+    thrust = np.array([thrust_per_mass, 0.0])
+
+    def push(gap: float) -> float:
+        pos = np.array([[0.0, 0.0, gap], [0.0, 0.0, 0.0]])
+        lin, _ = downwash_effect(pos, rot, thrust, params, vehicles=vehicles,
+                                 search="all_pairs")
+        return float(np.linalg.norm(lin[1]))
+
+    lo, hi = 1e-3, 50.0
+    if push(lo) <= accel:
+        return 0.0
+    if push(hi) > accel:
+        return hi
+    while hi - lo > 1e-6:  # about 26 kernel calls
+        mid = 0.5 * (lo + hi)
+        if push(mid) > accel:
+            lo = mid
+        else:
+            hi = mid
+    return lo
