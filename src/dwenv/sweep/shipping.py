@@ -111,10 +111,9 @@ def _is_digest(name: str) -> bool:
 def prune(cache: str | os.PathLike, keep: str = "", now: float | None = None) -> list[Path]:
     """Remove the model folders of ``cache`` that no worker has used (each chunk that
     flies a model materialises it, which marks its folder's time) for
-    :data:`CACHE_MAX_AGE_S`, except
-    ``keep``; only folders named by a digest are touched. Returns those removed. A
-    model removed while unused for a week is written again from its payload when next
-    sent."""
+    :data:`CACHE_MAX_AGE_S`, except ``keep``; only folders named by a digest are
+    touched. Returns those removed. A model removed while unused for a week is written
+    again from its payload when next sent."""
     now = time.time() if now is None else now
     removed = []
     for sub in Path(cache).iterdir():
