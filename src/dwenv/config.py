@@ -422,7 +422,7 @@ class EnvConfig:
                 f"EnvConfig.scenario_params.min_separation = {given!r} is below two of the "
                 f"largest body's radii ({need:g} m): starts (and goals) may touch and "
                 "collide in the first step; leave it out to have it sized for the bodies",
-                stacklevel=3)
+                stacklevel=4)  # the caller of EnvConfig(...)
 
     def _check_no_contact(self) -> None:
         """Explicit starts, and goals, whose bodies touch are warned of
