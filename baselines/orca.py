@@ -80,10 +80,12 @@ class OrcaParams:
 @numba.njit(cache=True)
 def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_max,
                  neighbor_dist, max_neighbors, jet_r, jet_h, pair_kind, pair_r, pair_h,
-                 pair_off, given, given_idx, given_count, arrived, lead, out, feasible):
+                 pair_off, shape_kind, shape_r, shape_h, shape_off, given, given_idx,
+                 given_count, arrived, lead, out, feasible):
     n_batch, n_uav = pos.shape[0], pos.shape[1]
     k = max_neighbors
     pairs = pair_kind.shape[0] > 0  # a mixed fleet's column per pair of vehicles
+    sized = shape_kind.shape[0] > 0  # a mixed fleet's shape per pair of vehicles
     column = jet_r > 0.0 or pairs
     idx = np.zeros((n_uav, max(k, 1)), dtype=np.int64)
     count = np.zeros(n_uav, dtype=np.int64)
@@ -106,7 +108,16 @@ def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_ma
                 py = pos[b, j, 1] - pos[b, i, 1]
                 pz = pos[b, j, 2] - pos[b, i, 2]
                 vx, vy, vz = ax - vel[b, j, 0], ay - vel[b, j, 1], az - vel[b, j, 2]
-                if cylinder:
+                if sized:
+                    si, sj = shape_kind[i], shape_kind[j]
+                    if cylinder:
+                        cylinder_plane(px, py, pz - shape_off[si, sj], vx, vy, vz,
+                                       shape_r[si, sj], shape_h[si, sj], inv_tau, inv_dt,
+                                       ax, ay, az, q, nrm, s)
+                    else:
+                        sphere_plane(px, py, pz, vx, vy, vz, shape_r[si, sj], inv_tau,
+                                     inv_dt, ax, ay, az, q, nrm, s)
+                elif cylinder:
                     cylinder_plane(px, py, pz, vx, vy, vz, radius, half_h, inv_tau, inv_dt,
                                    ax, ay, az, q, nrm, s)
                 else:
@@ -140,7 +151,8 @@ def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_ma
 
 def orca_velocities(pos, vel, pref, shape, v_max: float, tau: float, dt: float,
                     neighbor_dist: float = 2.0, max_neighbors: int = 10, column=None,
-                    memo=None, arrived=None, arrived_share: float | None = None):
+                    memo=None, arrived=None, arrived_share: float | None = None,
+                    shape_pairs: PairColumns | None = None):
     """Eq. 26 for every UAV: ``(new_velocity (B, N, 3), feasible (B, N) bool)``.
 
     Args:
@@ -163,6 +175,11 @@ def orca_velocities(pos, vel, pref, shape, v_max: float, tau: float, dt: float,
         arrived: ``(B, N)`` bool, with ``arrived_share``: pairs of an arrived and a
             travelling UAV share their avoidance that way (:class:`OrcaParams`);
             ``None`` (default): half and half.
+        shape_pairs: A mixed fleet's shape per pair of vehicles (a
+            :class:`~dwenv.config.PairColumns`, :meth:`dwenv.EnvConfig.sized_shape`),
+            flown in place of ``shape``'s lengths (``shape`` gives the kind; a sphere
+            reads the tables' ``radius`` alone); ``None`` (default): ``shape`` for every
+            pair.
     """
     pos = np.ascontiguousarray(pos, dtype=np.float64)
     b, n, _ = pos.shape
@@ -195,11 +212,22 @@ def orca_velocities(pos, vel, pref, shape, v_max: float, tau: float, dt: float,
         tables = (np.zeros(0, dtype=np.int64), no_pairs, no_pairs, no_pairs)
         jet_r = 0.0 if column is None else float(column.r_alpha)
         jet_h = 0.0 if column is None else float(column.half_height)
+    if shape_pairs is not None:
+        if not isinstance(shape_pairs, PairColumns):
+            raise ValueError(f"orca_velocities: shape_pairs is a {type(shape_pairs).__name__}"
+                             ": must be a dwenv.config.PairColumns or None")
+        if shape_pairs.kind.shape != (n,):
+            raise ValueError(f"orca_velocities: shape_pairs are for "
+                             f"{shape_pairs.kind.shape[0]} UAVs: expected {n}")
+        sized = (shape_pairs.kind, shape_pairs.radius, shape_pairs.half_height,
+                 shape_pairs.offset)
+    else:
+        sized = (np.zeros(0, dtype=np.int64), no_pairs, no_pairs, no_pairs)
     _orca_kernel(pos, np.ascontiguousarray(vel, dtype=np.float64),
                  np.ascontiguousarray(pref, dtype=np.float64), float(shape.r_alpha),
                  float(shape.half_height), shape.kind == "cylinder", 1.0 / tau, 1.0 / dt,
                  float(v_max), float(neighbor_dist), int(max_neighbors), jet_r, jet_h,
-                 *tables, given, idx, count, arr,
+                 *tables, *sized, given, idx, count, arr,
                  -1.0 if arrived_share is None else float(arrived_share), out, feasible)
     return out, feasible
 

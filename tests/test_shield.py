@@ -270,3 +270,157 @@ def test_a_leading_shield_finds_the_same_neighbours_through_the_state_lists():
     np.testing.assert_array_equal(listed, alone)
     np.testing.assert_array_equal(again, alone)
     assert not np.array_equal(listed, plain) and (listed != wish).any(axis=-1).sum() > 100
+
+
+_LITERAL = {"force_model": "paper", "overlap": "paper", "torque_model": "paper",
+            "torque_sign": "paper"}
+_TALL = Shape("cylinder", 0.4, 3.0)
+
+
+def test_sized_for_validates_round_trips_and_keeps_the_reference_vehicles_floats():
+    with pytest.raises(ValueError, match=r"ShieldSpec.sized_for = 'bee': must be None or one "
+                       r"of \['crazyflie', 'crazyflie_large', 'paper'\]"):
+        ShieldSpec(sized_for="bee")
+    spec = ShieldSpec(strong_jet=ShieldSpec(_TALL, tau=1.0, sized_for="paper"))
+    assert ShieldSpec.from_dict(spec.to_dict()) == spec
+    assert "sized_for" not in ShieldSpec().to_dict()  # older entries stay as they were
+    # the paper vehicle alone: the shape itself, and the shield's floats bit for bit
+    start = [[0.0, 0.0, 1.0], [0.2, 0.0, 1.6]]
+    cfg = EnvConfig(start=start, goal=start, downwash_params=_LITERAL)
+    assert cfg.sized_shape(_TALL, "paper") is _TALL
+    state = engine.reset(cfg, [np.random.default_rng(0)])
+    close = np.array([[[0.1, 0.0, 0.2], [0.0, 0.1, -0.2]]])
+    plain = shield_actions(cfg, state, close, ShieldSpec(_TALL, tau=1.0))
+    assert not np.array_equal(plain, close)
+    np.testing.assert_array_equal(shield_actions(cfg, state, close, spec), plain)
+
+
+def test_a_sized_shape_scales_with_the_bodies_and_with_how_deep_each_jet_reaches():
+    """One other vehicle: the radius by r_uav / r_ref exactly, a cylinder's height by its
+    jet reach over the reference's (under the literal law, the same ratio to 1e-4); a
+    mixed fleet: one cylinder per pair, R[a, b] / R_ref of the reference's half-height
+    below a and R[b, a] / R_ref above it, the same set seen from either UAV."""
+    from dwenv.physics.downwash import pair_reach
+    from dwenv.physics.vehicles import get_vehicle
+
+    ref = get_vehicle("paper")
+    large = EnvConfig(vehicle="crazyflie_large", downwash_params=_LITERAL)
+    r = get_vehicle("crazyflie_large").r_uav
+    got = large.sized_shape(_TALL, "paper")
+    assert got.kind == "cylinder" and got.r_alpha == 0.4 * ((r + r) / (2 * ref.r_uav))
+    reach = [pair_reach(large.downwash_params, v, v, large.a_max, large.quad.g)
+             for v in (get_vehicle("crazyflie_large"), ref)]
+    assert got.h_alpha == pytest.approx(3.0 * reach[0] / reach[1], rel=1e-12)
+    assert got.h_alpha == pytest.approx(3.0 * r / ref.r_uav, rel=1e-4)
+    ball = large.sized_shape(Shape("sphere", 0.35), "paper")
+    grow = (r + r) / (2 * ref.r_uav)  # the contact distances' ratio
+    assert (ball.kind, ball.r_alpha, ball.h_alpha) == ("sphere", 0.35 * grow, 1.2)
+    assert large.sized_shape(_TALL, "paper") is got  # built once per config and shape
+
+    mixed = EnvConfig(vehicle="paper", fleet={"paper": 0.5, "crazyflie_large": 0.5},
+                      downwash_params=_LITERAL)
+    pc = mixed.sized_shape(_TALL, "paper")
+    assert pc.names == ("paper", "crazyflie_large") and pc.kind.tolist() == [0] * 10 + [1] * 10
+    assert (pc.radius[0, 0], pc.half_height[0, 0], pc.offset[0, 0]) == (0.4, 1.5, 0.0)
+    np.testing.assert_array_equal(pc.radius, pc.radius.T)
+    np.testing.assert_array_equal(pc.half_height, pc.half_height.T)
+    np.testing.assert_array_equal(pc.offset, -pc.offset.T)
+    deep = pc.reach[0, 1] / pc.reach[0, 0]  # 1 kg over 67 g, against 1 kg over 1 kg
+    assert deep > 2.0
+    assert pc.offset[0, 1] - pc.half_height[0, 1] == pytest.approx(-1.5 * deep)
+    assert pc.offset[0, 1] + pc.half_height[0, 1] == pytest.approx(
+        1.5 * pc.reach[1, 0] / pc.reach[0, 0])
+    assert pc.radius[0, 1] == pytest.approx(0.4 * (ref.r_uav + r) / (2 * ref.r_uav))
+    for bad, match in ((0.4, "shape = 0.4: must be a dwenv.Shape"),):
+        with pytest.raises(ValueError, match=match):
+            mixed.sized_shape(bad, "paper")
+    with pytest.raises(ValueError, match="reference = 'bee': must be one of"):
+        mixed.sized_shape(_TALL, "bee")
+
+
+def test_orca_with_uniform_pair_shapes_is_orca_with_that_shape_bit_for_bit():
+    from dwenv.baselines.orca import orca_velocities
+    from dwenv.config import PairColumns
+
+    rng = np.random.default_rng(3)
+    pos = rng.uniform(0, 1.5, (2, 8, 3))
+    vel = rng.uniform(-1, 1, (2, 8, 3))
+    pref = rng.uniform(-1, 1, (2, 8, 3))
+    for shape in (Shape("cylinder", 0.4, 1.0), Shape("sphere", 0.35)):
+        full = np.full((2, 2), 1.0)
+        pc = PairColumns(kind=np.array([0, 1] * 4), radius=full * shape.r_alpha,
+                         half_height=full * shape.half_height, offset=full * 0.0,
+                         reach=full, names=("a", "b"))
+        want = orca_velocities(pos, vel, pref, shape, 2.0, 1.0, 1.0)
+        got = orca_velocities(pos, vel, pref, Shape(shape.kind, 9.0, 9.0), 2.0, 1.0, 1.0,
+                              shape_pairs=pc)
+        for w, g in zip(want, got, strict=True):
+            np.testing.assert_array_equal(g, w)
+    with pytest.raises(ValueError, match="shape_pairs are for 8 UAVs: expected 4"):
+        orca_velocities(pos[:, :4], vel[:, :4], pref[:, :4], shape, 2.0, 1.0, 1.0,
+                        shape_pairs=pc)
+    with pytest.raises(ValueError, match="shape_pairs is a Shape: must be a"):
+        orca_velocities(pos, vel, pref, shape, 2.0, 1.0, 1.0, shape_pairs=shape)
+
+
+def test_a_sized_strong_shield_lets_small_vehicles_pass_beside_a_jet_they_can_pass():
+    """Two crazyflie_large under the literal law, 0.3 m apart sideways and 1 m apart in
+    height, holding still: inside the paper vehicle's 0.4 m x 3.0 m cylinder (the shield
+    moves them), outside the one sized for them (0.24 m x 1.80 m: left alone); and
+    in a mixed fleet the pair's own cylinder is flown (a UAV 0.3 m beside a paper
+    vehicle's jet, 1.2 m below it, is inside that pair's 0.32 m x 1.95 m deep column)."""
+    start = [[0.0, 0.0, 1.0], [0.3, 0.0, 2.0]]
+    cfg = EnvConfig(vehicle="crazyflie_large", start=start, goal=start,
+                    downwash_params=_LITERAL)
+    assert cfg.strong_downwash
+    state = engine.reset(cfg, [np.random.default_rng(0)])
+    still = np.zeros((1, 2, 3))
+    plain = ShieldSpec(strong_jet=ShieldSpec(_TALL, tau=1.0))
+    sized = ShieldSpec(strong_jet=ShieldSpec(_TALL, tau=1.0, sized_for="paper"))
+    assert not np.array_equal(shield_actions(cfg, state, still, plain), still)
+    np.testing.assert_array_equal(shield_actions(cfg, state, still, sized), still)
+    start = [[0.0, 0.0, 1.0], [0.3, 0.0, 2.2]]
+    mixed = EnvConfig(vehicle="paper", fleet=["crazyflie_large", "paper"], start=start,
+                      goal=start, downwash_params=_LITERAL)
+    state = engine.reset(mixed, [np.random.default_rng(0)])
+    moved = shield_actions(mixed, state, still, sized)
+    assert not np.array_equal(moved, still)
+    small = dict(vehicle="crazyflie_large", fleet=["crazyflie_large", "crazyflie"],
+                 start=start, goal=start, downwash_params=_LITERAL)
+    state = engine.reset(EnvConfig(**small), [np.random.default_rng(0)])
+    np.testing.assert_array_equal(shield_actions(EnvConfig(**small), state, still, sized),
+                                  still)
+
+
+def test_committed_sized_model_is_model_a_bit_for_bit_on_the_paper_vehicle():
+    """distilled_sets_shield_comp_yield_lead_brake_sized is model (a) with its strong-jet
+    shield sized for the vehicles flown: every other entry the same, and on the paper
+    vehicle under the literal law (where that shield flies) the same actions, step by
+    step; on crazyflie_large the shield it flies is 0.24 m by 1.80 m."""
+    pytest.importorskip("stable_baselines3")
+    from dwenv.learned import SB3Policy
+    from dwenv.shield import ShieldSpec
+
+    sized = SB3Policy("distilled_sets_shield_comp_yield_lead_brake_sized")
+    base = SB3Policy("distilled_sets_shield_comp_yield_lead_brake")
+    assert sized.shield == replace(base.shield, strong_jet=replace(
+        base.shield.strong_jet, sized_for="paper"))
+    assert (sized.handover, sized.compensation, sized.goal_yield, sized.braking) == (
+        base.handover, base.compensation, base.goal_yield, base.braking)
+    cfg = EnvConfig(downwash_params=_LITERAL)
+    assert cfg.strong_downwash
+    states = [engine.reset(cfg, [np.random.default_rng(100100)]) for _ in range(2)]
+    for policy, state in zip((sized, base), states, strict=True):
+        policy.reset(cfg, state)
+    pos = states[0].uav.pos[0]
+    assert _TALL.contains(pos[:, None] - pos[None]).any()  # pairs the tall shield keeps apart
+    for _ in range(60):
+        acts = [p.act(cfg, s) for p, s in zip((sized, base), states, strict=True)]
+        np.testing.assert_array_equal(acts[0], acts[1])
+        states = [engine.step(cfg, s, a, reward_fn=no_reward)[0]
+                  for s, a in zip(states, acts, strict=True)]
+    small = EnvConfig(vehicle="crazyflie_large", downwash_params=_LITERAL)
+    spec = sized.shield.for_config(small)
+    assert isinstance(spec, ShieldSpec)
+    got = small.sized_shape(spec.shape, spec.sized_for)
+    assert (round(got.r_alpha, 3), round(got.h_alpha, 2)) == (0.24, 1.80)

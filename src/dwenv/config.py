@@ -553,28 +553,91 @@ class EnvConfig:
         (radius 3 r_uav, half-height ``max(jet_reach(a_max), 2 r_uav)``, no offset)."""
         if self.fleet is None:
             return None
-        from dwenv.physics.downwash import pair_reach
-
         profiles = list(dict.fromkeys(get_vehicle(v) for v in self.fleet))
         if len(profiles) < 2:
             return None
-        index = {v: k for k, v in enumerate(profiles)}
-        kind = np.array([index[get_vehicle(v)] for v in self.fleet], dtype=np.int64)
-        k = len(profiles)
-        reach = np.empty((k, k))
-        radius = np.empty((k, k))
-        for a, va in enumerate(profiles):
-            for b, vb in enumerate(profiles):
-                contact = va.r_uav + vb.r_uav
-                reach[a, b] = max(pair_reach(self.downwash_params, va, vb, self.a_max,
-                                             self.quad.g), contact)
-                radius[a, b] = 3.0 * contact / 2.0  # 3 r_uav exactly for one vehicle
+        kind, reach = self._pair_kinds(profiles)
+        contact = np.array([[va.r_uav + vb.r_uav for vb in profiles] for va in profiles])
+        radius = 3.0 * contact / 2.0  # 3 r_uav exactly for one vehicle
         half = 0.5 * (reach + reach.T)
         offset = 0.5 * (reach.T - reach)
-        for arr in (kind, radius, half, offset, reach):
+        for arr in (radius, half, offset):
             arr.setflags(write=False)
         return PairColumns(kind=kind, radius=radius, half_height=half, offset=offset,
                            reach=reach, names=tuple(v.name for v in profiles))
+
+    def _pair_kinds(self, profiles: list[Vehicle]) -> tuple[np.ndarray, np.ndarray]:
+        """``(kind, R)`` for ``profiles`` (each UAV's index into them, ``(N,)``; read-only)
+        and ``R[a, b]`` (read-only): how deep below an a its centred jet pushes a b harder
+        than ``a_max`` at hover (:func:`dwenv.physics.downwash.pair_reach`), at least
+        ``r_a + r_b`` (the contact distance). One UAV of ``profiles[0]`` each when the
+        fleet is homogeneous."""
+        from dwenv.physics.downwash import pair_reach
+
+        index = {v: k for k, v in enumerate(profiles)}
+        fleet = self.fleet if self.fleet is not None else (profiles[0],) * self.n_uavs
+        kind = np.array([index[get_vehicle(v)] for v in fleet], dtype=np.int64)
+        reach = np.array([[max(pair_reach(self.downwash_params, va, vb, self.a_max,
+                                          self.quad.g), va.r_uav + vb.r_uav)
+                           for vb in profiles] for va in profiles])
+        for arr in (kind, reach):
+            arr.setflags(write=False)
+        return kind, reach
+
+    def sized_shape(self, shape: Shape, reference: str) -> Shape | PairColumns:
+        """``shape``, given for two UAVs of the ``reference`` vehicle, sized for each pair
+        of the vehicles flown (a shield's ``sized_for``, :class:`dwenv.shield.ShieldSpec`).
+
+        For UAVs of vehicles a and b, the radius scales by the contact distances,
+        ``(r_a + r_b) / (2 r_ref)``; a cylinder's extent below a by ``R[a, b] / R_ref``
+        and above it by ``R[b, a] / R_ref``, ``R`` the depth at which one's jet pushes
+        the other harder than ``a_max`` at hover (at least the contact distance; as
+        :attr:`pair_jet_columns` reads it) and ``R_ref`` the reference's own. Under the
+        literal law a jet's reach grows with the body (``sqrt`` of the area it hits), so
+        a homogeneous fleet's shape scales by ``r_uav / r_ref`` either way; between two
+        vehicles the heavier one's extent below it grows with the mass ratio. Returns
+        ``shape`` itself (the same floats) for a fleet of the reference vehicle, a
+        :class:`~dwenv.shapes.Shape` for a fleet of one other vehicle, and a mixed fleet's
+        :class:`PairColumns` (for a sphere its ``radius`` alone is read). Built once per
+        config and shape."""
+        cache = self.__dict__.setdefault("_sized_shapes", {})  # a frozen dataclass: no setattr
+        key = (shape, reference)
+        if key not in cache:
+            cache[key] = self._size_shape(shape, reference)
+        return cache[key]
+
+    def _size_shape(self, shape: Shape, reference: str) -> Shape | PairColumns:
+        if not isinstance(shape, Shape):
+            raise ValueError(f"sized_shape: shape = {shape!r}: must be a dwenv.Shape")
+        if reference not in VEHICLES:
+            raise ValueError(f"sized_shape: reference = {reference!r}: must be one of "
+                             f"{sorted(VEHICLES)}")
+        ref = get_vehicle(reference)
+        flown = list(dict.fromkeys(get_vehicle(v) for v in (self.fleet or (self.vehicle,))))
+        if flown == [ref]:
+            return shape
+        profiles = flown if ref in flown else [*flown, ref]
+        kind, reach = self._pair_kinds(profiles)
+        contact = np.array([[va.r_uav + vb.r_uav for vb in profiles] for va in profiles])
+        grow = contact / (2.0 * ref.r_uav)
+        own = profiles.index(ref)
+        below = reach / reach[own, own]  # the extent below a, for a neighbour b
+        if len(flown) == 1:
+            if shape.kind == "sphere":
+                return Shape("sphere", float(shape.r_alpha * grow[0, 0]), shape.h_alpha)
+            return Shape("cylinder", float(shape.r_alpha * grow[0, 0]),
+                         float(shape.h_alpha * below[0, 0]))
+        k = len(flown)
+        radius = shape.r_alpha * grow[:k, :k]
+        half_h = shape.half_height
+        half = half_h * 0.5 * (below + below.T)[:k, :k]
+        offset = half_h * 0.5 * (below.T - below)[:k, :k]
+        if shape.kind == "sphere":
+            half, offset = np.zeros((k, k)), np.zeros((k, k))
+        for arr in (radius, half, offset):
+            arr.setflags(write=False)
+        return PairColumns(kind=kind, radius=radius, half_height=half, offset=offset,
+                           reach=reach[:k, :k], names=tuple(v.name for v in flown))
 
     @functools.cached_property
     def strong_downwash(self) -> bool:

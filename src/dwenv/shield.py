@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dwenv.physics.vehicles import VEHICLES
 from dwenv.shapes import Shape
 from dwenv.validation import check_entry, check_int, check_non_negative, check_positive
 
@@ -75,6 +76,12 @@ class ShieldSpec:
             for the vehicle to answer anyway, but a pair flying exactly head-on at 1-1.5
             m/s each then still touches (module docstring). 0 (default): ORCA's own
             rule, the present positions.
+        sized_for: The vehicle profile (a name of ``dwenv.VEHICLES``) ``shape`` is given
+            for: flown with other vehicles, the shape is sized for each pair of them,
+            its radius by their contact distance and a cylinder's extent below and above
+            a UAV by how deep each one's jet out-pushes the other
+            (:meth:`dwenv.EnvConfig.sized_shape`); with the reference vehicle alone it is
+            ``shape``, the same floats. ``None`` (default): ``shape`` for every vehicle.
     """
 
     shape: Shape = Shape("sphere", 0.35)
@@ -83,6 +90,7 @@ class ShieldSpec:
     max_neighbors: int = 10
     strong_jet: ShieldSpec | None = None
     lead: float = 0.0
+    sized_for: str | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.shape, Shape):
@@ -91,6 +99,9 @@ class ShieldSpec:
             check_positive("ShieldSpec", name, getattr(self, name))
         check_int("ShieldSpec", "max_neighbors", self.max_neighbors, 1)
         check_non_negative("ShieldSpec", "lead", self.lead)
+        if self.sized_for is not None and self.sized_for not in VEHICLES:
+            raise ValueError(f"ShieldSpec.sized_for = {self.sized_for!r}: must be None or "
+                             f"one of {sorted(VEHICLES)}")
         if self.strong_jet is not None and not (isinstance(self.strong_jet, ShieldSpec)
                                                 and self.strong_jet.strong_jet is None):
             raise ValueError(f"ShieldSpec.strong_jet = {self.strong_jet!r}: must be None or a "
@@ -106,10 +117,11 @@ class ShieldSpec:
     @classmethod
     def from_dict(cls, data: dict) -> ShieldSpec:
         """From a model's ``"shield"`` entry: ``{"shape": {"kind", "r_alpha", "h_alpha"},
-        "tau", "neighbor_dist", "max_neighbors", "strong_jet": {...}, "lead"}`` (absent keys:
-        the defaults; ``"strong_jet"`` an entry of the same kind, without its own)."""
+        "tau", "neighbor_dist", "max_neighbors", "strong_jet": {...}, "lead", "sized_for"}``
+        (absent keys: the defaults; ``"strong_jet"`` an entry of the same kind, without
+        its own)."""
         check_entry("shield", data, {"shape", "tau", "neighbor_dist", "max_neighbors",
-                                     "strong_jet", "lead"})
+                                     "strong_jet", "lead", "sized_for"})
         kw = {k: v for k, v in data.items() if k not in ("shape", "strong_jet")}
         if data.get("strong_jet") is not None:
             kw["strong_jet"] = cls.from_dict(data["strong_jet"])
@@ -134,6 +146,8 @@ class ShieldSpec:
             out["strong_jet"] = self.strong_jet.to_dict()
         if self.lead:  # older entries (no lead) stay as they were
             out["lead"] = self.lead
+        if self.sized_for is not None:
+            out["sized_for"] = self.sized_for
         return out
 
 
@@ -157,9 +171,16 @@ def shield_actions(config, state, action: np.ndarray, spec: ShieldSpec) -> np.nd
     wish = vel + acc / config.velocity_gain
     spec = spec.for_config(config)
     pos = state.uav.pos + spec.lead * vel if spec.lead else state.uav.pos
-    new, _ = orca_velocities(pos, vel, wish, spec.shape, UNBOUNDED, spec.tau,
+    shape, pairs = spec.shape, None
+    if spec.sized_for is not None:
+        sized = config.sized_shape(spec.shape, spec.sized_for)
+        if isinstance(sized, Shape):
+            shape = sized
+        else:
+            pairs = sized
+    new, _ = orca_velocities(pos, vel, wish, shape, UNBOUNDED, spec.tau,
                              spec.tau, spec.neighbor_dist, spec.max_neighbors, None,
-                             state.neighbor_memo)
+                             state.neighbor_memo, shape_pairs=pairs)
     moved = np.linalg.norm(new - wish, axis=-1) > CHANGED
     filtered = acceleration_to_action(config, config.velocity_gain * (new - vel))
     return np.where(moved[..., None], filtered, action)
