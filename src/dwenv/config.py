@@ -592,7 +592,10 @@ class EnvConfig:
         ``(r_a + r_b) / (2 r_ref)``; a cylinder's extent below a by ``R[a, b] / R_ref``
         and above it by ``R[b, a] / R_ref``, ``R`` the depth at which one's jet pushes
         the other harder than ``a_max`` at hover (at least the contact distance; as
-        :attr:`pair_jet_columns` reads it) and ``R_ref`` the reference's own. Under the
+        :attr:`pair_jet_columns` reads it) and ``R_ref`` the reference's own (its
+        contact distance ``2 r_ref`` where its jet never out-pushes it, as under the
+        measured jet at hover; a model's strong-jet shield is not flown there,
+        :meth:`dwenv.shield.ShieldSpec.for_config`). Under the
         literal law a jet's reach grows with the body (``sqrt`` of the area it hits), so
         a homogeneous fleet's shape scales by ``r_uav / r_ref`` either way; between two
         vehicles the heavier one's extent below it grows with the mass ratio. Returns
