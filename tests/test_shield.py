@@ -424,3 +424,22 @@ def test_committed_sized_model_is_model_a_bit_for_bit_on_the_paper_vehicle():
     assert isinstance(spec, ShieldSpec)
     got = small.sized_shape(spec.shape, spec.sized_for)
     assert (round(got.r_alpha, 3), round(got.h_alpha, 2)) == (0.24, 1.80)
+
+
+def test_a_mixed_fleet_is_strong_where_any_vehicles_jet_out_pushes_another():
+    """Under the measured jet no vehicle out-pushes its own kind, but a paper vehicle
+    out-pushes a crazyflie_large (2.83 m down) and a crazyflie_large a crazyflie (0.30
+    m): those fleets fly a shield's strong_jet; a fleet of two close vehicles does not."""
+    from dwenv.physics.vehicles import get_vehicle
+
+    spec = ShieldSpec(strong_jet=ShieldSpec(_TALL, tau=1.0))
+    for fleet in ({"paper": 0.5, "crazyflie_large": 0.5},
+                  {"crazyflie_large": 0.5, "crazyflie": 0.5}):
+        cfg = EnvConfig(vehicle=next(iter(fleet)), fleet=fleet)
+        assert cfg.strong_downwash and spec.for_config(cfg) is spec.strong_jet
+        assert not EnvConfig(vehicle=next(iter(fleet))).strong_downwash
+        assert not EnvConfig(vehicle=next(iter(fleet)), fleet=fleet,
+                             downwash=False).strong_downwash
+    twin = replace(get_vehicle("paper"), name="paper_light", mass=0.9)  # 1.1x: 3.9 m/s^2
+    cfg = EnvConfig(vehicle="paper", fleet=[get_vehicle("paper"), twin] * 10)
+    assert not cfg.strong_downwash and spec.for_config(cfg) is spec

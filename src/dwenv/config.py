@@ -648,10 +648,23 @@ class EnvConfig:
         centred jet beats it within ``jet_reach(a_max) > 0`` of gap. False without
         downwash and under the measured jet (its push never exceeds ``jet_efficiency g``
         = 3.5 m/s^2 at hover); True under ``"bounded"`` and ``"paper"`` (0.84 m),
-        ``"gpd"`` (0.32 m) and ``"omnidrones"`` (1.34 m). A shield's ``strong_jet``
-        (:class:`dwenv.shield.ShieldSpec`) is flown where it is True."""
+        ``"gpd"`` (0.32 m) and ``"omnidrones"`` (1.34 m). In a mixed fleet, whether any
+        of its vehicles' jets can push any of them so (``pair_reach > 0`` for some pair:
+        under the measured jet a 1 kg paper vehicle out-pushes a 67 g ``crazyflie_large``
+        2.83 m down, a ``crazyflie_large`` a ``crazyflie`` 0.30 m down, though no vehicle
+        out-pushes its own kind; before the thirty-first session the reference vehicle's
+        own jet alone decided). A shield's ``strong_jet`` (:class:`dwenv.shield.ShieldSpec`)
+        is flown where it is True."""
         p = self.active_downwash
-        return p is not None and jet_reach(p, self.a_max, self.quad.g) > 0.0
+        if p is None:
+            return False
+        profiles = list(dict.fromkeys(get_vehicle(v) for v in self.fleet or ()))
+        if len(profiles) < 2:
+            return jet_reach(p, self.a_max, self.quad.g) > 0.0
+        from dwenv.physics.downwash import pair_reach
+
+        return any(pair_reach(p, a, b, self.a_max, self.quad.g) > 0.0
+                   for a in profiles for b in profiles)
 
     @property
     def response_time(self) -> float:

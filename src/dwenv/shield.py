@@ -62,7 +62,8 @@ class ShieldSpec:
         max_neighbors: At most this many (nearest first) give a half-space.
         strong_jet: The shield flown instead where the downwash in use can push a
             hovering UAV harder than ``a_max`` (``EnvConfig.strong_downwash``: the
-            ``"bounded"`` and ``"paper"`` laws, not the measured jet), for example a tall
+            ``"bounded"`` and ``"paper"`` laws, not the measured jet, unless a mixed
+            fleet's heavier vehicle out-pushes a lighter one), for example a tall
             cylinder that keeps UAVs from flying over one another; ``None`` (default):
             this shield under every law. It has no ``strong_jet`` of its own.
         lead: s (>= 0): the half-spaces are built from where the UAVs will be ``lead``
