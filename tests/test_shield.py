@@ -281,6 +281,8 @@ def test_sized_for_validates_round_trips_and_keeps_the_reference_vehicles_floats
     with pytest.raises(ValueError, match=r"ShieldSpec.sized_for = 'bee': must be None or one "
                        r"of \['crazyflie', 'crazyflie_large', 'paper'\]"):
         ShieldSpec(sized_for="bee")
+    with pytest.raises(ValueError, match=r"ShieldSpec.sized_for = \['paper'\]: must be None"):
+        ShieldSpec(sized_for=["paper"])
     spec = ShieldSpec(strong_jet=ShieldSpec(_TALL, tau=1.0, sized_for="paper"))
     assert ShieldSpec.from_dict(spec.to_dict()) == spec
     assert "sized_for" not in ShieldSpec().to_dict()  # older entries stay as they were
@@ -331,11 +333,12 @@ def test_a_sized_shape_scales_with_the_bodies_and_with_how_deep_each_jet_reaches
     assert pc.offset[0, 1] + pc.half_height[0, 1] == pytest.approx(
         1.5 * pc.reach[1, 0] / pc.reach[0, 0])
     assert pc.radius[0, 1] == pytest.approx(0.4 * (ref.r_uav + r) / (2 * ref.r_uav))
-    for bad, match in ((0.4, "shape = 0.4: must be a dwenv.Shape"),):
-        with pytest.raises(ValueError, match=match):
+    for bad in (0.4, [0.4]):
+        with pytest.raises(ValueError, match=r"shape = \[?0.4\]?: must be a dwenv.Shape"):
             mixed.sized_shape(bad, "paper")
-    with pytest.raises(ValueError, match="reference = 'bee': must be one of"):
-        mixed.sized_shape(_TALL, "bee")
+    for bad in ("bee", ["paper"]):
+        with pytest.raises(ValueError, match=r"reference = .*: must be one of"):
+            mixed.sized_shape(_TALL, bad)
 
 
 def test_orca_with_uniform_pair_shapes_is_orca_with_that_shape_bit_for_bit():

@@ -603,6 +603,11 @@ class EnvConfig:
         :class:`~dwenv.shapes.Shape` for a fleet of one other vehicle, and a mixed fleet's
         :class:`PairColumns` (for a sphere its ``radius`` alone is read). Built once per
         config and shape."""
+        if not isinstance(shape, Shape):
+            raise ValueError(f"sized_shape: shape = {shape!r}: must be a dwenv.Shape")
+        if not (isinstance(reference, str) and reference in VEHICLES):
+            raise ValueError(f"sized_shape: reference = {reference!r}: must be one of "
+                             f"{sorted(VEHICLES)}")
         cache = self.__dict__.setdefault("_sized_shapes", {})  # a frozen dataclass: no setattr
         key = (shape, reference)
         if key not in cache:
@@ -610,11 +615,6 @@ class EnvConfig:
         return cache[key]
 
     def _size_shape(self, shape: Shape, reference: str) -> Shape | PairColumns:
-        if not isinstance(shape, Shape):
-            raise ValueError(f"sized_shape: shape = {shape!r}: must be a dwenv.Shape")
-        if reference not in VEHICLES:
-            raise ValueError(f"sized_shape: reference = {reference!r}: must be one of "
-                             f"{sorted(VEHICLES)}")
         ref = get_vehicle(reference)
         flown = list(dict.fromkeys(get_vehicle(v) for v in (self.fleet or (self.vehicle,))))
         if flown == [ref]:

@@ -77,10 +77,11 @@ class ShieldSpec:
             for the vehicle to answer anyway, but a pair flying exactly head-on at 1-1.5
             m/s each then still touches (module docstring). 0 (default): ORCA's own
             rule, the present positions.
-        sized_for: The vehicle profile (a name of ``dwenv.VEHICLES``) ``shape`` is given
-            for: flown with other vehicles, the shape is sized for each pair of them,
-            its radius by their contact distance and a cylinder's extent below and above
-            a UAV by how deep each one's jet out-pushes the other
+        sized_for: The vehicle profile ``shape`` is given for (a name in
+            ``dwenv.physics.vehicles.VEHICLES``): flown with other vehicles, the shape
+            is sized for each pair of them, its radius by their contact distance and a
+            cylinder's extent below and above a UAV by how deep each one's jet
+            out-pushes the other
             (:meth:`dwenv.EnvConfig.sized_shape`); with the reference vehicle alone it is
             ``shape``, the same floats. ``None`` (default): ``shape`` for every vehicle.
     """
@@ -100,7 +101,8 @@ class ShieldSpec:
             check_positive("ShieldSpec", name, getattr(self, name))
         check_int("ShieldSpec", "max_neighbors", self.max_neighbors, 1)
         check_non_negative("ShieldSpec", "lead", self.lead)
-        if self.sized_for is not None and self.sized_for not in VEHICLES:
+        if self.sized_for is not None and not (isinstance(self.sized_for, str)
+                                               and self.sized_for in VEHICLES):
             raise ValueError(f"ShieldSpec.sized_for = {self.sized_for!r}: must be None or "
                              f"one of {sorted(VEHICLES)}")
         if self.strong_jet is not None and not (isinstance(self.strong_jet, ShieldSpec)
