@@ -450,6 +450,26 @@ def test_pair_jet_columns_follow_how_deep_each_vehicles_jet_reaches_the_other():
         jet_reach(bounded, 5.0, 9.81), abs=2e-6)
 
 
+def test_pair_reach_table_is_every_ordered_pairs_reach_once():
+    """The table the pair columns, the sized shapes and strong_downwash read: pair_reach
+    of every ordered pair, read-only, bisected once however many configs ask."""
+    from dwenv.physics.downwash import pair_reach, pair_reach_table
+
+    cfg = dwenv.EnvConfig(vehicle="paper", fleet={"paper": 0.5, LARGE: 0.5})
+    profiles = (get_vehicle("paper"), get_vehicle(LARGE), get_vehicle(SMALL))
+    table = pair_reach_table(cfg.downwash_params, profiles, cfg.a_max, cfg.quad.g)
+    assert table.shape == (3, 3) and not table.flags.writeable
+    for a, va in enumerate(profiles):
+        for b, vb in enumerate(profiles):
+            assert table[a, b] == pair_reach(cfg.downwash_params, va, vb, cfg.a_max,
+                                             cfg.quad.g)
+    assert table[0, 1] > 2.5 and table[1, 0] == 0.0 and table[1, 2] > 0.0  # measured jet
+    again = dwenv.EnvConfig(vehicle="paper", fleet={"paper": 0.5, LARGE: 0.5})
+    assert pair_reach_table(again.downwash_params, profiles, again.a_max,
+                            again.quad.g) is table
+    assert again.pair_jet_columns.reach[0, 1] == table[0, 1] and again.strong_downwash
+
+
 def test_orca_jet_keeps_a_light_uav_out_of_a_heavy_ones_deep_column():
     """A Crazyflie crossing 1 m under a hovering 1 kg UAV: the reference's column (0.3 m
     tall) lets it pass straight under, into a 15 m/s^2 push; its pair's column (2.83 m

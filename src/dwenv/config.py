@@ -556,8 +556,7 @@ class EnvConfig:
         profiles = list(dict.fromkeys(get_vehicle(v) for v in self.fleet))
         if len(profiles) < 2:
             return None
-        kind, reach = self._pair_kinds(profiles)
-        contact = np.array([[va.r_uav + vb.r_uav for vb in profiles] for va in profiles])
+        kind, reach, contact = self._pair_kinds(profiles)
         radius = 3.0 * contact / 2.0  # 3 r_uav exactly for one vehicle
         half = 0.5 * (reach + reach.T)
         offset = 0.5 * (reach.T - reach)
@@ -566,23 +565,24 @@ class EnvConfig:
         return PairColumns(kind=kind, radius=radius, half_height=half, offset=offset,
                            reach=reach, names=tuple(v.name for v in profiles))
 
-    def _pair_kinds(self, profiles: list[Vehicle]) -> tuple[np.ndarray, np.ndarray]:
-        """``(kind, R)`` for ``profiles`` (each UAV's index into them, ``(N,)``; read-only)
-        and ``R[a, b]`` (read-only): how deep below an a its centred jet pushes a b harder
-        than ``a_max`` at hover (:func:`dwenv.physics.downwash.pair_reach`), at least
-        ``r_a + r_b`` (the contact distance). One UAV of ``profiles[0]`` each when the
-        fleet is homogeneous."""
-        from dwenv.physics.downwash import pair_reach
+    def _pair_kinds(self, profiles: list[Vehicle]
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(kind, R, contact)`` for ``profiles``: each UAV's index into them (``(N,)``),
+        ``R[a, b]``, how deep below an a its centred jet pushes a b harder than ``a_max``
+        at hover (:func:`dwenv.physics.downwash.pair_reach_table`), at least the contact
+        distance ``contact[a, b] = r_a + r_b``; all read-only. One UAV of ``profiles[0]``
+        each when the fleet is homogeneous."""
+        from dwenv.physics.downwash import pair_reach_table
 
         index = {v: k for k, v in enumerate(profiles)}
         fleet = self.fleet if self.fleet is not None else (profiles[0],) * self.n_uavs
         kind = np.array([index[get_vehicle(v)] for v in fleet], dtype=np.int64)
-        reach = np.array([[max(pair_reach(self.downwash_params, va, vb, self.a_max,
-                                          self.quad.g), va.r_uav + vb.r_uav)
-                           for vb in profiles] for va in profiles])
-        for arr in (kind, reach):
+        contact = np.array([[va.r_uav + vb.r_uav for vb in profiles] for va in profiles])
+        reach = np.maximum(pair_reach_table(self.downwash_params, tuple(profiles),
+                                            self.a_max, self.quad.g), contact)
+        for arr in (kind, reach, contact):
             arr.setflags(write=False)
-        return kind, reach
+        return kind, reach, contact
 
     def sized_shape(self, shape: Shape, reference: str) -> Shape | PairColumns:
         """``shape``, given for two UAVs of the ``reference`` vehicle, sized for each pair
@@ -620,8 +620,7 @@ class EnvConfig:
         if flown == [ref]:
             return shape
         profiles = flown if ref in flown else [*flown, ref]
-        kind, reach = self._pair_kinds(profiles)
-        contact = np.array([[va.r_uav + vb.r_uav for vb in profiles] for va in profiles])
+        kind, reach, contact = self._pair_kinds(profiles)
         grow = contact / (2.0 * ref.r_uav)
         own = profiles.index(ref)
         below = reach / reach[own, own]  # the extent below a, for a neighbour b
@@ -661,10 +660,9 @@ class EnvConfig:
         profiles = list(dict.fromkeys(get_vehicle(v) for v in self.fleet or ()))
         if len(profiles) < 2:
             return jet_reach(p, self.a_max, self.quad.g) > 0.0
-        from dwenv.physics.downwash import pair_reach
+        from dwenv.physics.downwash import pair_reach_table
 
-        return any(pair_reach(p, a, b, self.a_max, self.quad.g) > 0.0
-                   for a in profiles for b in profiles)
+        return bool((pair_reach_table(p, tuple(profiles), self.a_max, self.quad.g) > 0.0).any())
 
     @property
     def response_time(self) -> float:

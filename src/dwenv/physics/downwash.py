@@ -735,3 +735,18 @@ def pair_reach(params: DownwashParams, source: str | Vehicle, victim: str | Vehi
         else:
             hi = mid
     return lo
+
+
+@functools.lru_cache(maxsize=64)
+def pair_reach_table(params: DownwashParams, profiles: tuple[Vehicle, ...], accel: float,
+                     thrust_per_mass: float) -> np.ndarray:
+    """``(K, K)`` :func:`pair_reach` of every ordered pair of ``profiles`` (read-only):
+    ``[a, b]`` how deep below a UAV of ``profiles[a]`` its jet pushes one of
+    ``profiles[b]`` harder than ``accel``. Bisected once per model, fleet and limits,
+    however many configs ask (a mixed fleet's pair columns, its sized shapes and whether
+    its downwash is strong all read it)."""
+    table = np.array([[pair_reach(params, a, b, accel, thrust_per_mass) for b in profiles]
+                      for a in profiles], dtype=np.float64).reshape(len(profiles),
+                                                                    len(profiles))
+    table.setflags(write=False)
+    return table
