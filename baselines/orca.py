@@ -18,6 +18,7 @@ from dwenv.baselines.orca_planes import cylinder_plane, sphere_plane
 from dwenv.config import PairColumns
 from dwenv.core.neighbors import GRID_FROM, knn_grid
 from dwenv.policy import PLANNER_RULES
+from dwenv.shapes import Shape
 from dwenv.validation import (
     check_choice,
     check_int,
@@ -77,15 +78,92 @@ class OrcaParams:
                      ("actual", "planned"))
 
 
+@dataclass(frozen=True)
+class PairOverride:
+    """A second ORCA region that some pairs of a mixed fleet's vehicles fly in place of
+    the call's own shape, horizon and lead (a shield's strong-jet shape where only some
+    vehicles out-push others, :func:`dwenv.shield.shield_actions`).
+
+    Attributes:
+        use: ``(K, K)`` bool, symmetric (both UAVs of a pair must build the same
+            velocity obstacle): the pairs of vehicles that fly this region.
+        shape: The region's kind (``"sphere"`` or ``"cylinder"``) and, where ``columns``
+            is ``None``, its lengths for every pair.
+        columns: Per pair lengths (:class:`~dwenv.config.PairColumns`, its ``kind`` the
+            UAVs' vehicles, which index ``use`` too); ``None``: ``shape``'s.
+        kind: ``(N,)`` each UAV's vehicle (an index into ``use``), read where
+            ``columns`` is ``None``.
+        tau: Its time horizon, s; its overlap horizon too (as the shield flies both).
+        lead: Its pairs' offsets are built ``lead`` s further on than the positions the
+            call is given, ``p + lead v`` (negative: earlier), s.
+    """
+
+    use: np.ndarray
+    shape: Shape
+    tau: float
+    lead: float = 0.0
+    columns: PairColumns | None = None
+    kind: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        use = np.asarray(self.use)
+        if use.ndim != 2 or use.shape[0] != use.shape[1] or use.dtype != np.bool_:
+            raise ValueError(f"PairOverride.use has shape {use.shape} and dtype {use.dtype}: "
+                             "expected a square (K, K) bool table")
+        if not np.array_equal(use, use.T):
+            raise ValueError("PairOverride.use must be symmetric (both UAVs of a pair build "
+                             "the same velocity obstacle)")
+        if not isinstance(self.shape, Shape):
+            raise ValueError(f"PairOverride.shape = {self.shape!r}: must be a dwenv.Shape")
+        check_positive("PairOverride", "tau", self.tau)
+        if not np.isfinite(self.lead):
+            raise ValueError(f"PairOverride.lead = {self.lead!r}: must be finite")
+        if (self.columns is None) == (self.kind is None):
+            raise ValueError("PairOverride: give exactly one of columns (per pair lengths) "
+                             "and kind (each UAV's vehicle)")
+        if self.columns is not None and self.columns.radius.shape != use.shape:
+            raise ValueError(f"PairOverride: columns are for {self.columns.radius.shape[0]} "
+                             f"vehicles, use for {use.shape[0]}")
+
+    def tables(self, n: int) -> tuple:
+        """The kernel's arguments for ``n`` UAVs."""
+        kind = self.columns.kind if self.columns is not None else np.asarray(self.kind)
+        if kind.shape != (n,):
+            raise ValueError(f"PairOverride is for {kind.shape[0]} UAVs: expected {n}")
+        if int(kind.max(initial=0)) >= self.use.shape[0] or int(kind.min(initial=0)) < 0:
+            raise ValueError(f"PairOverride.kind holds {int(kind.min())}..{int(kind.max())}:"
+                             f" must index its {self.use.shape[0]} vehicles")
+        k = self.use.shape[0]
+        if self.columns is not None:
+            r, h, off = self.columns.radius, self.columns.half_height, self.columns.offset
+        else:
+            r = np.full((k, k), float(self.shape.r_alpha))
+            h = np.full((k, k), float(self.shape.half_height))
+            off = np.zeros((k, k))
+        if self.shape.kind == "sphere":
+            h, off = np.zeros((k, k)), np.zeros((k, k))
+        return (np.ascontiguousarray(self.use, dtype=np.bool_),
+                np.ascontiguousarray(kind, dtype=np.int64), self.shape.kind == "cylinder",
+                np.ascontiguousarray(r, dtype=np.float64),
+                np.ascontiguousarray(h, dtype=np.float64),
+                np.ascontiguousarray(off, dtype=np.float64), 1.0 / self.tau, float(self.lead))
+
+
+NO_OVERRIDE = (np.zeros((0, 0), dtype=np.bool_), np.zeros(0, dtype=np.int64), False,
+               np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0)), 1.0, 0.0)
+
+
 @numba.njit(cache=True)
 def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_max,
                  neighbor_dist, max_neighbors, jet_r, jet_h, pair_kind, pair_r, pair_h,
                  pair_off, shape_kind, shape_r, shape_h, shape_off, given, given_idx,
-                 given_count, arrived, lead, out, feasible):
+                 given_count, arrived, lead, alt_use, alt_kind, alt_cyl, alt_r, alt_h,
+                 alt_off, alt_inv_tau, alt_lead, out, feasible):
     n_batch, n_uav = pos.shape[0], pos.shape[1]
     k = max_neighbors
     pairs = pair_kind.shape[0] > 0  # a mixed fleet's column per pair of vehicles
     sized = shape_kind.shape[0] > 0  # a mixed fleet's shape per pair of vehicles
+    alt = alt_use.shape[0] > 0  # a second region for some pairs of vehicles
     column = jet_r > 0.0 or pairs
     idx = np.zeros((n_uav, max(k, 1)), dtype=np.int64)
     count = np.zeros(n_uav, dtype=np.int64)
@@ -108,7 +186,18 @@ def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_ma
                 py = pos[b, j, 1] - pos[b, i, 1]
                 pz = pos[b, j, 2] - pos[b, i, 2]
                 vx, vy, vz = ax - vel[b, j, 0], ay - vel[b, j, 1], az - vel[b, j, 2]
-                if sized:
+                if alt and alt_use[alt_kind[i], alt_kind[j]]:
+                    ai, aj = alt_kind[i], alt_kind[j]
+                    # its offset alt_lead s on: p_j - p_i + alt_lead (v_j - v_i)
+                    ox, oy, oz = px - alt_lead * vx, py - alt_lead * vy, pz - alt_lead * vz
+                    if alt_cyl:
+                        cylinder_plane(ox, oy, oz - alt_off[ai, aj], vx, vy, vz, alt_r[ai, aj],
+                                       alt_h[ai, aj], alt_inv_tau, alt_inv_tau, ax, ay, az,
+                                       q, nrm, s)
+                    else:
+                        sphere_plane(ox, oy, oz, vx, vy, vz, alt_r[ai, aj], alt_inv_tau,
+                                     alt_inv_tau, ax, ay, az, q, nrm, s)
+                elif sized:
                     si, sj = shape_kind[i], shape_kind[j]
                     if cylinder:
                         cylinder_plane(px, py, pz - shape_off[si, sj], vx, vy, vz,
@@ -152,7 +241,8 @@ def _orca_kernel(pos, vel, pref, radius, half_h, cylinder, inv_tau, inv_dt, v_ma
 def orca_velocities(pos, vel, pref, shape, v_max: float, tau: float, dt: float,
                     neighbor_dist: float = 2.0, max_neighbors: int = 10, column=None,
                     memo=None, arrived=None, arrived_share: float | None = None,
-                    shape_pairs: PairColumns | None = None):
+                    shape_pairs: PairColumns | None = None,
+                    override: PairOverride | None = None):
     """Eq. 26 for every UAV: ``(new_velocity (B, N, 3), feasible (B, N) bool)``.
 
     Args:
@@ -180,6 +270,10 @@ def orca_velocities(pos, vel, pref, shape, v_max: float, tau: float, dt: float,
             flown in place of ``shape``'s lengths (``shape`` gives the kind; a sphere
             reads the tables' ``radius`` alone); ``None`` (default): ``shape`` for every
             pair.
+        override: A second region (:class:`PairOverride`) that the pairs of vehicles it
+            names fly in place of ``shape``, ``tau``, ``dt`` and the positions given
+            (its ``lead``); ``None`` (default): none. The neighbours are those of
+            ``pos`` either way.
     """
     pos = np.ascontiguousarray(pos, dtype=np.float64)
     b, n, _ = pos.shape
@@ -223,12 +317,17 @@ def orca_velocities(pos, vel, pref, shape, v_max: float, tau: float, dt: float,
                  shape_pairs.offset)
     else:
         sized = (np.zeros(0, dtype=np.int64), no_pairs, no_pairs, no_pairs)
+    if override is not None and not isinstance(override, PairOverride):
+        raise ValueError(f"orca_velocities: override is a {type(override).__name__}: must be "
+                         "a PairOverride or None")
+    alt = NO_OVERRIDE if override is None else override.tables(n)
     _orca_kernel(pos, np.ascontiguousarray(vel, dtype=np.float64),
                  np.ascontiguousarray(pref, dtype=np.float64), float(shape.r_alpha),
                  float(shape.half_height), shape.kind == "cylinder", 1.0 / tau, 1.0 / dt,
                  float(v_max), float(neighbor_dist), int(max_neighbors), jet_r, jet_h,
                  *tables, *sized, given, idx, count, arr,
-                 -1.0 if arrived_share is None else float(arrived_share), out, feasible)
+                 -1.0 if arrived_share is None else float(arrived_share), *alt, out,
+                 feasible)
     return out, feasible
 
 

@@ -446,3 +446,120 @@ def test_a_mixed_fleet_is_strong_where_any_vehicles_jet_out_pushes_another():
     twin = replace(get_vehicle("paper"), name="paper_light", mass=0.9)  # 1.1x: 3.9 m/s^2
     cfg = EnvConfig(vehicle="paper", fleet=[get_vehicle("paper"), twin] * 10)
     assert not cfg.strong_downwash and spec.for_config(cfg) is spec
+
+
+def test_orca_with_a_pair_override_flies_its_region_for_the_pairs_it_names_only():
+    """PairOverride: naming no pair changes nothing bit for bit; naming every pair is
+    ORCA with its shape and horizon bit for bit (lead 0) and from positions lead s on
+    (to rounding); naming one pair of vehicles changes only the UAVs of such pairs; bad
+    tables are refused by name."""
+    from dwenv.baselines.orca import PairOverride, orca_velocities
+
+    rng = np.random.default_rng(5)
+    pos = rng.uniform(0, 1.2, (2, 8, 3))
+    vel = rng.uniform(-1, 1, (2, 8, 3))
+    pref = rng.uniform(-1, 1, (2, 8, 3))
+    main, tall = Shape("sphere", 0.35), Shape("cylinder", 0.4, 1.6)
+    kind = np.array([0, 1] * 4)
+    base = orca_velocities(pos, vel, pref, main, 2.0, 0.5, 0.5)
+    none = PairOverride(use=np.zeros((2, 2), bool), shape=tall, tau=1.0, kind=kind)
+    for w, g in zip(base, orca_velocities(pos, vel, pref, main, 2.0, 0.5, 0.5,
+                                          override=none), strict=True):
+        np.testing.assert_array_equal(g, w)
+    every = replace(none, use=np.ones((2, 2), bool))
+    want = orca_velocities(pos, vel, pref, tall, 2.0, 1.0, 1.0)
+    for w, g in zip(want, orca_velocities(pos, vel, pref, main, 2.0, 0.5, 0.5,
+                                          override=every), strict=True):
+        np.testing.assert_array_equal(g, w)
+    led = orca_velocities(pos + 0.2 * vel, vel, pref, tall, 2.0, 1.0, 1.0)[0]
+    got = orca_velocities(pos, vel, pref, main, 2.0, 0.5, 0.5,
+                          override=replace(every, lead=0.2))[0]
+    np.testing.assert_allclose(got, led, rtol=0, atol=1e-9)
+    # two UAVs of vehicle 0 and one of vehicle 1, far apart: only the 0-1 pair is named
+    scene = np.array([[[0.0, 0.0, 1.0], [0.1, 0.0, 1.6], [3.0, 0.0, 1.0], [3.1, 0.0, 1.6]]])
+    still = np.zeros_like(scene)
+    cross = PairOverride(use=np.array([[False, True], [True, False]]), shape=tall, tau=1.0,
+                         kind=np.array([0, 0, 0, 1]))
+    out = orca_velocities(scene, still, still, main, 2.0, 0.5, 0.5, override=cross)[0]
+    np.testing.assert_array_equal(out[0, :2], 0.0)  # 0-0: 0.6 m apart, outside the sphere
+    assert np.abs(out[0, 2:]).max() > 0.05  # 0-1: inside the cylinder, pushed apart
+    for bad, match in ((dict(use=np.array([[True, True], [False, True]])), "symmetric"),
+                       (dict(use=np.ones((2, 3), bool)), "square"),
+                       (dict(tau=0.0), "tau"), (dict(lead=np.nan), "lead"),
+                       (dict(kind=None), "exactly one of columns")):
+        with pytest.raises(ValueError, match=match):
+            replace(cross, **bad)
+    with pytest.raises(ValueError, match="PairOverride is for 4 UAVs: expected 8"):
+        orca_velocities(pos, vel, pref, main, 2.0, 0.5, 0.5, override=cross)
+    with pytest.raises(ValueError, match="override is a Shape"):
+        orca_velocities(pos, vel, pref, main, 2.0, 0.5, 0.5, override=tall)
+
+
+def test_strong_pairs_fly_the_strong_shield_only_between_vehicles_that_out_push():
+    """ShieldSpec.strong_pairs in the Crazyflie mix under the measured jet, where only
+    a crazyflie_large out-pushes a crazyflie: two crazyflie 0.1 m apart sideways and 0.6
+    m in height, holding still, are inside the strong cylinder sized for them (moved by
+    the shield that flies it for every pair) and outside the 0.35 m sphere (left alone
+    with strong_pairs); a crazyflie_large over a crazyflie there is moved either way.
+    Where every pair is strong (one vehicle, the literal law) it changes nothing."""
+    sized = ShieldSpec(lead=0.25, strong_jet=ShieldSpec(_TALL, tau=1.0, sized_for="paper"))
+    pairs = replace(sized, strong_pairs=True)
+    assert ShieldSpec.from_dict(pairs.to_dict()) == pairs
+    assert "strong_pairs" not in sized.to_dict()
+    with pytest.raises(ValueError, match="strong_pairs = 1: must be True or False"):
+        ShieldSpec(strong_jet=ShieldSpec(), strong_pairs=1)
+    with pytest.raises(ValueError, match="strong_pairs = True needs a strong_jet"):
+        ShieldSpec(strong_pairs=True)
+    still = np.zeros((1, 2, 3))
+    start = [[0.0, 0.0, 1.0], [0.1, 0.0, 1.6]]
+    for fleet, moved_by_pairs in ((["crazyflie", "crazyflie", "crazyflie_large"], False),
+                                  (["crazyflie", "crazyflie_large", "crazyflie"], True)):
+        far = [[5.0, 5.0, 1.0]]  # the fleet's third vehicle, out of everyone's way
+        cfg = EnvConfig(vehicle="crazyflie_large", fleet=fleet, start=start + far,
+                        goal=start + far)
+        assert cfg.strong_downwash and cfg.strong_pairs.tolist() == [[False, True],
+                                                                     [True, False]]
+        assert pairs.for_config(cfg) is pairs and sized.for_config(cfg) is sized.strong_jet
+        state = engine.reset(cfg, [np.random.default_rng(0)])
+        hold = np.zeros((1, 3, 3))
+        assert not np.array_equal(shield_actions(cfg, state, hold, sized), hold)
+        got = shield_actions(cfg, state, hold, pairs)
+        assert np.array_equal(got, hold) != moved_by_pairs
+    for cfg in (EnvConfig(downwash_params=_LITERAL, start=start, goal=start),
+                EnvConfig(vehicle="crazyflie_large", fleet=["crazyflie_large", "crazyflie"],
+                          downwash_params=_LITERAL, start=start, goal=start)):
+        assert cfg.strong_pairs is None or cfg.strong_pairs.all()
+        assert pairs.pair_override(cfg) is None
+        state = engine.reset(cfg, [np.random.default_rng(0)])
+        np.testing.assert_array_equal(shield_actions(cfg, state, still, pairs),
+                                      shield_actions(cfg, state, still, sized))
+    assert EnvConfig(vehicle="crazyflie_large", fleet=["crazyflie_large", "crazyflie"],
+                     downwash=False, start=start, goal=start).strong_pairs is None
+
+
+def test_committed_pairs_model_is_the_sized_model_with_strong_pairs():
+    """distilled_sets_shield_comp_yield_lead_brake_sized_pairs: the sized model's entries
+    with strong_pairs on its shield; in the Crazyflie mix under the measured jet it flies
+    the strong cylinder for the mixed pairs alone, and where every pair is strong (the
+    literal law) the same actions as the sized model, step by step."""
+    pytest.importorskip("stable_baselines3")
+    from dwenv.learned import SB3Policy
+
+    pairs = SB3Policy("distilled_sets_shield_comp_yield_lead_brake_sized_pairs")
+    sized = SB3Policy("distilled_sets_shield_comp_yield_lead_brake_sized")
+    assert pairs.shield == replace(sized.shield, strong_pairs=True)
+    assert (pairs.handover, pairs.compensation, pairs.goal_yield, pairs.braking) == (
+        sized.handover, sized.compensation, sized.goal_yield, sized.braking)
+    mix = dict(vehicle="crazyflie_large", fleet={"crazyflie_large": 0.5, "crazyflie": 0.5})
+    override = pairs.shield.pair_override(EnvConfig(**mix))
+    assert override.use.tolist() == [[False, True], [True, False]] and override.lead == -0.25
+    cfg = EnvConfig(**mix, downwash_params=_LITERAL)
+    assert cfg.strong_pairs.all() and pairs.shield.pair_override(cfg) is None
+    states = [engine.reset(cfg, [np.random.default_rng(100100)]) for _ in range(2)]
+    for policy, state in zip((pairs, sized), states, strict=True):
+        policy.reset(cfg, state)
+    for _ in range(30):
+        acts = [p.act(cfg, s) for p, s in zip((pairs, sized), states, strict=True)]
+        np.testing.assert_array_equal(acts[0], acts[1])
+        states = [engine.step(cfg, s, a, reward_fn=no_reward)[0]
+                  for s, a in zip(states, acts, strict=True)]

@@ -664,6 +664,27 @@ class EnvConfig:
 
         return bool((pair_reach_table(p, tuple(profiles), self.a_max, self.quad.g) > 0.0).any())
 
+    @functools.cached_property
+    def strong_pairs(self) -> np.ndarray | None:
+        """A mixed fleet's ``(K, K)`` bool table (read-only; rows and columns its vehicles
+        in :attr:`pair_jet_columns`' order): whether either vehicle of the pair pushes the
+        other harder than ``a_max`` at hover at some gap (``pair_reach > 0`` one way or
+        the other; symmetric, as ORCA's reciprocity needs). Under the measured jet
+        between a paper vehicle and a ``crazyflie_large`` True, between two of one kind
+        False. ``None`` for a fleet of one vehicle or without downwash (see
+        :attr:`strong_downwash`). A shield's ``strong_pairs`` reads it
+        (:class:`dwenv.shield.ShieldSpec`)."""
+        p = self.active_downwash
+        profiles = list(dict.fromkeys(get_vehicle(v) for v in self.fleet or ()))
+        if p is None or len(profiles) < 2:
+            return None
+        from dwenv.physics.downwash import pair_reach_table
+
+        reach = pair_reach_table(p, tuple(profiles), self.a_max, self.quad.g)
+        table = (reach > 0.0) | (reach.T > 0.0)
+        table.setflags(write=False)
+        return table
+
     @property
     def response_time(self) -> float:
         """How long the vehicle needs to change its velocity, s: the planners' horizon

@@ -84,6 +84,12 @@ class ShieldSpec:
             out-pushes the other
             (:meth:`dwenv.EnvConfig.sized_shape`); with the reference vehicle alone it is
             ``shape``, the same floats. ``None`` (default): ``shape`` for every vehicle.
+        strong_pairs: With a ``strong_jet``, in a mixed fleet where only some pairs of
+            vehicles out-push one another (:attr:`dwenv.EnvConfig.strong_pairs`), those
+            pairs fly ``strong_jet`` (its shape, horizon and lead) and the others this
+            shield, in one ORCA call (:class:`dwenv.baselines.orca.PairOverride`; the
+            neighbours this shield's). False (default): ``strong_jet`` for every pair
+            once any pair is strong.
     """
 
     shape: Shape = Shape("sphere", 0.35)
@@ -93,6 +99,7 @@ class ShieldSpec:
     strong_jet: ShieldSpec | None = None
     lead: float = 0.0
     sized_for: str | None = None
+    strong_pairs: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.shape, Shape):
@@ -109,22 +116,51 @@ class ShieldSpec:
                                                 and self.strong_jet.strong_jet is None):
             raise ValueError(f"ShieldSpec.strong_jet = {self.strong_jet!r}: must be None or a "
                              "ShieldSpec without a strong_jet of its own")
+        if not isinstance(self.strong_pairs, bool):
+            raise ValueError(f"ShieldSpec.strong_pairs = {self.strong_pairs!r}: must be True "
+                             "or False")
+        if self.strong_pairs and (self.strong_jet is None or self.strong_jet.strong_pairs):
+            raise ValueError("ShieldSpec.strong_pairs = True needs a strong_jet (without "
+                             "strong_pairs of its own)")
 
     def for_config(self, config) -> ShieldSpec:
         """The shield flown under ``config``: ``strong_jet`` where its downwash is strong
-        (``config.strong_downwash``) and one is given, else this one."""
+        (``config.strong_downwash``) and one is given, else this one; this one, with
+        ``strong_jet`` for some pairs (:meth:`pair_override`), where ``strong_pairs``
+        and only some pairs are strong."""
         if self.strong_jet is not None and config.strong_downwash:
+            if self.strong_pairs and self._some_pairs(config):
+                return self
             return self.strong_jet
         return self
+
+    def _some_pairs(self, config) -> bool:
+        table = config.strong_pairs
+        return table is not None and not bool(table.all())
+
+    def pair_override(self, config):
+        """The :class:`~dwenv.baselines.orca.PairOverride` that flies ``strong_jet`` for
+        the strong pairs of ``config``'s fleet (``strong_pairs``, some pairs strong);
+        ``None`` elsewhere."""
+        if not (self.strong_pairs and config.strong_downwash and self._some_pairs(config)):
+            return None
+        from dwenv.baselines.orca import PairOverride
+
+        strong = self.strong_jet
+        shape, columns = _sized(config, strong)
+        kind = None if columns is not None else config.pair_jet_columns.kind
+        return PairOverride(use=config.strong_pairs, shape=shape, tau=strong.tau,
+                            lead=strong.lead - self.lead, columns=columns, kind=kind)
 
     @classmethod
     def from_dict(cls, data: dict) -> ShieldSpec:
         """From a model's ``"shield"`` entry: ``{"shape": {"kind", "r_alpha", "h_alpha"},
-        "tau", "neighbor_dist", "max_neighbors", "strong_jet": {...}, "lead", "sized_for"}``
+        "tau", "neighbor_dist", "max_neighbors", "strong_jet": {...}, "lead", "sized_for",
+        "strong_pairs"}``
         (absent keys: the defaults; ``"strong_jet"`` an entry of the same kind, without
         its own)."""
         check_entry("shield", data, {"shape", "tau", "neighbor_dist", "max_neighbors",
-                                     "strong_jet", "lead", "sized_for"})
+                                     "strong_jet", "lead", "sized_for", "strong_pairs"})
         kw = {k: v for k, v in data.items() if k not in ("shape", "strong_jet")}
         if data.get("strong_jet") is not None:
             kw["strong_jet"] = cls.from_dict(data["strong_jet"])
@@ -151,7 +187,20 @@ class ShieldSpec:
             out["lead"] = self.lead
         if self.sized_for is not None:
             out["sized_for"] = self.sized_for
+        if self.strong_pairs:
+            out["strong_pairs"] = True
         return out
+
+
+def _sized(config, spec: ShieldSpec):
+    """``(shape, PairColumns or None)``: the shape ``spec`` flies under ``config``, sized
+    for its vehicles where ``spec.sized_for`` says so."""
+    if spec.sized_for is None:
+        return spec.shape, None
+    sized = config.sized_shape(spec.shape, spec.sized_for)
+    if isinstance(sized, Shape):
+        return sized, None
+    return spec.shape, sized
 
 
 def shield_actions(config, state, action: np.ndarray, spec: ShieldSpec) -> np.ndarray:
@@ -172,18 +221,13 @@ def shield_actions(config, state, action: np.ndarray, spec: ShieldSpec) -> np.nd
     norm = np.linalg.norm(acc, axis=-1, keepdims=True)
     acc = acc * np.minimum(1.0, config.a_max / np.maximum(norm, 1e-300))  # as the env limits it
     wish = vel + acc / config.velocity_gain
+    override = spec.pair_override(config)
     spec = spec.for_config(config)
     pos = state.uav.pos + spec.lead * vel if spec.lead else state.uav.pos
-    shape, pairs = spec.shape, None
-    if spec.sized_for is not None:
-        sized = config.sized_shape(spec.shape, spec.sized_for)
-        if isinstance(sized, Shape):
-            shape = sized
-        else:
-            pairs = sized
+    shape, pairs = _sized(config, spec)
     new, _ = orca_velocities(pos, vel, wish, shape, UNBOUNDED, spec.tau,
                              spec.tau, spec.neighbor_dist, spec.max_neighbors, None,
-                             state.neighbor_memo, shape_pairs=pairs)
+                             state.neighbor_memo, shape_pairs=pairs, override=override)
     moved = np.linalg.norm(new - wish, axis=-1) > CHANGED
     filtered = acceleration_to_action(config, config.velocity_gain * (new - vel))
     return np.where(moved[..., None], filtered, action)
