@@ -32,7 +32,9 @@ shield flown instead wherever the downwash in use can out-push the vehicle
 (``EnvConfig.strong_downwash``); the committed ``distilled_sets_shield_strong`` keeps an
 upright cylinder of 0.40 m by 3.0 m there, and flies ``distilled_sets_shield`` bit for
 bit under the measured jet (``distilled_sets_shield_comp`` adds push
-compensation: :mod:`dwenv.compensation`).
+compensation: :mod:`dwenv.compensation`). In a mixed fleet where only some pairs of
+vehicles out-push one another, ``strong_pairs`` flies ``strong_jet`` for those pairs
+alone (model (a), ``distilled_sets_shield_comp_yield_lead_brake_sized_pairs``).
 """
 
 from __future__ import annotations
