@@ -520,6 +520,7 @@ def test_strong_pairs_fly_the_strong_shield_only_between_vehicles_that_out_push(
         assert cfg.strong_downwash and cfg.strong_pairs.tolist() == [[False, True],
                                                                      [True, False]]
         assert pairs.for_config(cfg) is pairs and sized.for_config(cfg) is sized.strong_jet
+        assert pairs.pair_override(cfg) is pairs.pair_override(cfg)  # built once a config
         state = engine.reset(cfg, [np.random.default_rng(0)])
         hold = np.zeros((1, 3, 3))
         assert not np.array_equal(shield_actions(cfg, state, hold, sized), hold)
@@ -553,6 +554,7 @@ def test_committed_pairs_model_is_the_sized_model_with_strong_pairs():
     mix = dict(vehicle="crazyflie_large", fleet={"crazyflie_large": 0.5, "crazyflie": 0.5})
     override = pairs.shield.pair_override(EnvConfig(**mix))
     assert override.use.tolist() == [[False, True], [True, False]] and override.lead == -0.25
+    assert pairs.shield.pair_override(EnvConfig(**mix)) is not override  # per config
     cfg = EnvConfig(**mix, downwash_params=_LITERAL)
     assert cfg.strong_pairs.all() and pairs.shield.pair_override(cfg) is None
     states = [engine.reset(cfg, [np.random.default_rng(100100)]) for _ in range(2)]

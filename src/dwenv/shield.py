@@ -146,13 +146,17 @@ class ShieldSpec:
         ``None`` elsewhere."""
         if not (self.strong_pairs and config.strong_downwash and self._some_pairs(config)):
             return None
-        from dwenv.baselines.orca import PairOverride
+        cache = config.__dict__.setdefault("_pair_overrides", {})  # built once per config
+        if self not in cache:
+            from dwenv.baselines.orca import PairOverride
 
-        strong = self.strong_jet
-        shape, columns = _sized(config, strong)
-        kind = None if columns is not None else config.pair_jet_columns.kind
-        return PairOverride(use=config.strong_pairs, shape=shape, tau=strong.tau,
-                            lead=strong.lead - self.lead, columns=columns, kind=kind)
+            strong = self.strong_jet
+            shape, columns = _sized(config, strong)
+            kind = None if columns is not None else config.pair_jet_columns.kind
+            cache[self] = PairOverride(use=config.strong_pairs, shape=shape, tau=strong.tau,
+                                       lead=strong.lead - self.lead, columns=columns,
+                                       kind=kind)
+        return cache[self]
 
     @classmethod
     def from_dict(cls, data: dict) -> ShieldSpec:
