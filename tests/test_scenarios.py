@@ -125,6 +125,20 @@ def test_infeasible_placement_fails_fast_with_a_message():
         place_separated(np.random.default_rng(0), 50, (0, 0, 0), (1, 1, 0), 0.5)
 
 
+def test_paper_slab_too_small_names_travel_depth():
+    # paper_mix at N = 100: the box grows with N, the 1 m slabs beside it only sideways,
+    # and 50 travellers 0.3 m apart do not fit in 1 x 3.42 m seen from above
+    sc = PaperScenario(n_hover=50, n_travel=50, size=(3.42, 3.42, 1.71))
+    with pytest.raises(ValueError, match=r"n_travel = 50 .* travel_depth = 1.0 m x 3.42 m "
+                                         r"slab .* holds about 34 .* raise travel_depth"):
+        sc.sample(np.random.default_rng(0))
+    deep = PaperScenario(n_hover=50, n_travel=50, size=(3.42, 3.42, 1.71), travel_depth=2.0)
+    s = deep.sample(np.random.default_rng(0))
+    travel = ~s.hovering
+    assert pairwise_min_horizontal(s.start[travel]) >= 0.3
+    assert (s.start[travel, 0] >= -2.0).all() and (s.start[travel, 0] <= 0.0).all()
+
+
 def test_make_scenario_names():
     assert make_scenario("swap", n=3).n_uavs == 3
     with pytest.raises(ValueError, match="scenario = 'nope'"):

@@ -84,6 +84,23 @@ class PaperScenario:
     def n_uavs(self) -> int:
         return self.n_hover + self.n_travel
 
+    def _slab_message(self) -> str:
+        """Why the travellers did not fit: a slab ``travel_depth`` x ``size[1]`` seen from
+        above holds only so many points ``jet_clearance`` apart sideways: placed at
+        random, discs of that diameter fill about half of its area widened by one
+        diameter (their centres may lie on its edges; measured: 26, 34 and 72 points
+        in 1 x 2.92, 1 x 3.42 and 2.5 x 3.42 m at 0.3 m, the estimate 29, 34, 73)."""
+        w, l, h = self.size
+        d, jet = self.travel_depth, self.jet_clearance
+        disc = math.pi * (jet / 2.0) ** 2
+        holds = (f", which holds about {int(0.5 * (d + jet) * (l + jet) / disc)} points "
+                 "placed at random" if disc > 0 else "")
+        return (f"PaperScenario: cannot place n_travel = {self.n_travel} starts or goals "
+                f"{jet} m apart sideways (jet_clearance) and {self.min_separation} m apart "
+                f"(min_separation) in a travel_depth = {d} m x {l} m slab beside the box, "
+                f"clear of the hovering UAVs{holds}: raise travel_depth (the slabs' depth "
+                "along the crossing) or lower jet_clearance")
+
     def sample(self, rng: np.random.Generator) -> ScenarioSample:
         w, l, h = self.size
         z0, sep, jet, d = self.altitude, self.min_separation, self.jet_clearance, self.travel_depth
@@ -99,9 +116,9 @@ class PaperScenario:
                 goals = place_separated(rng, self.n_travel, *goal_region, sep, fixed=hover,
                                         max_restarts=5, min_horizontal=jet)
                 break
-            except ValueError:
+            except ValueError as err:
                 if attempt == _SCENE_ATTEMPTS - 1:
-                    raise
+                    raise ValueError(self._slab_message()) from err
         start = np.concatenate([hover, starts])
         goal = np.concatenate([hover, goals])
         if self.side == "random":
