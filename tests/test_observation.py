@@ -53,3 +53,26 @@ def test_vertical_scale_one_is_the_euclidean_ranking_and_range_stays_3d():
 def test_bad_metric_is_rejected():
     with pytest.raises(ValueError, match="neighbor_metric = 'manhattan'"):
         EnvConfig(neighbor_metric="manhattan")
+
+
+def test_altitude_cap_caps_only_the_altitude_feature():
+    # UAV 0 at 2.0 m, UAV 1 at 1.2 m, UAV 2 at 2.0 m: a cap of 1.5 m reads 1.5, 1.2, 1.5
+    plain = EnvConfig(start=START, goal=GOAL, n_neighbors=2)
+    capped = plain.replace(altitude_cap=1.5)
+    state = engine.reset(plain, [np.random.default_rng(0)])
+    a, b = observe(plain, state), observe(capped, state)
+    z = SELF_FEATURES.index("altitude")
+    np.testing.assert_array_equal(a[0, :, z], np.float32([2.0, 1.2, 2.0]))
+    np.testing.assert_array_equal(b[0, :, z], np.float32([1.5, 1.2, 1.5]))
+    keep = np.ones(a.shape[-1], dtype=bool)
+    keep[z] = False
+    np.testing.assert_array_equal(a[..., keep], b[..., keep])  # every other feature, bit for bit
+    above = plain.replace(altitude_cap=4.0)  # above every UAV: the plain observation
+    np.testing.assert_array_equal(observe(above, state), a)
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), "4"])
+def test_bad_altitude_cap_is_rejected(bad):
+    with pytest.raises(ValueError, match=r"EnvConfig.altitude_cap = .*must be None or a finite "
+                                         r"number > 0"):
+        EnvConfig(altitude_cap=bad)

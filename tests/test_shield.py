@@ -565,3 +565,35 @@ def test_committed_pairs_model_is_the_sized_model_with_strong_pairs():
         np.testing.assert_array_equal(acts[0], acts[1])
         states = [engine.step(cfg, s, a, reward_fn=no_reward)[0]
                   for s, a in zip(states, acts, strict=True)]
+
+
+def test_committed_capped_model_reads_its_altitude_capped_at_4_m():
+    """distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped: the per-pair model
+    with ``altitude_cap = 4`` among its observation settings; below 4 m the same actions
+    step by step, above it a different reading of the same state."""
+    pytest.importorskip("stable_baselines3")
+    from dwenv.learned import SB3Policy
+
+    capped = SB3Policy("distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped")
+    pairs = SB3Policy("distilled_sets_shield_comp_yield_lead_brake_sized_pairs")
+    assert capped.observation == {**pairs.observation, "altitude_cap": 4.0}
+    assert (capped.shield, capped.handover, capped.compensation, capped.goal_yield,
+            capped.braking) == (pairs.shield, pairs.handover, pairs.compensation,
+                                pairs.goal_yield, pairs.braking)
+    cfg = EnvConfig()  # the paper scenario: every UAV below 2 m
+    states = [engine.reset(cfg, [np.random.default_rng(100100)]) for _ in range(2)]
+    for policy, state in zip((capped, pairs), states, strict=True):
+        policy.reset(cfg, state)
+    for _ in range(30):
+        acts = [p.act(cfg, s) for p, s in zip((capped, pairs), states, strict=True)]
+        np.testing.assert_array_equal(acts[0], acts[1])
+        states = [engine.step(cfg, s, a, reward_fn=no_reward)[0]
+                  for s, a in zip(states, acts, strict=True)]
+    # the same scene 6 m higher: the capped model reads 4 m where the other reads 7-8 m
+    start = np.asarray(states[0].uav.pos[0]) + [0.0, 0.0, 6.0]
+    high = EnvConfig(start=start.tolist(), goal=(start + [1.0, 0.0, 0.0]).tolist())
+    pair = [engine.reset(high, [np.random.default_rng(0)]) for _ in range(2)]
+    for policy, state in zip((capped, pairs), pair, strict=True):
+        policy.reset(high, state)
+    acts = [p.act(high, s) for p, s in zip((capped, pairs), pair, strict=True)]
+    assert not np.array_equal(acts[0], acts[1])

@@ -510,8 +510,10 @@ def cmd_models(args: argparse.Namespace) -> int:
     print("| --- | --- | --- | --- | --- | --- |")
     for e in entries:
         weights = "own" if e["weights"] == e["name"] else e["weights"]
+        layers = e["layers"] + ([f"altitude read up to {e['altitude_cap']:g} m"]
+                                if e["altitude_cap"] is not None else [])
         print(f"| {e['name']} | {weights} | {e['size_mb']:.2f} | "
-              f"{', '.join(e['layers']) or '-'} | {e['n_neighbors'] or '-'} | "
+              f"{', '.join(layers) or '-'} | {e['n_neighbors'] or '-'} | "
               f"{e['action_repeat']} step(s) |")
     print(f"their figures, commands and learning curves: {MODELS_DIR / 'README.md'}")
     return 0

@@ -24,6 +24,7 @@ from dwenv.validation import (
     check_choice,
     check_finite,
     check_int,
+    check_optional_positive,
     check_positive,
 )
 
@@ -260,6 +261,12 @@ class EnvConfig:
         observe_size: Add each body's radius ``r_uav`` (m) to the observation: the last
             feature of the own block and of each neighbour slot (docs/ENV.md,
             "Observation"), so a policy can tell the vehicles of a mixed fleet apart.
+        altitude_cap: The observation's altitude feature reads at most this, m; ``None``
+            (default): the altitude itself. A learned policy reads its altitude to keep
+            off the ground, which its training showed it only up to a few metres: a
+            committed model that meets 8-10 m in a drone show (docs/RL.md, "A cap on the
+            altitude the network reads") stops short of its goal there, and with the
+            feature capped at 4 m flies through. Only feature 11 of the own block changes.
         arrival_tol: A UAV is at its goal within this distance, m.
         arrival_rule: ``"latched"`` (default, as in every door and Table 1): success
             when every UAV has been at its goal at least once (a hovering UAV counts from
@@ -296,6 +303,7 @@ class EnvConfig:
     neighbor_metric: Literal["euclidean", "jet"] = "euclidean"
     sensing_range: float = 3.0
     observe_size: bool = False
+    altitude_cap: float | None = None
     arrival_tol: float = 0.1
     arrival_rule: Literal["simultaneous", "latched"] = "latched"
     body_height: float = 0.05
@@ -327,6 +335,7 @@ class EnvConfig:
         Shape(self.shape, self.r_alpha, self.h_alpha)  # validates shape kind
         for name in ("downwash", "terminate_on_collision", "render_shapes", "observe_size"):
             check_bool(own, name, getattr(self, name))
+        check_optional_positive(own, "altitude_cap", self.altitude_cap)
         for name, lo in (("substeps", 1), ("action_repeat", 1), ("n_neighbors", 0),
                          ("render_trail", 0)):
             check_int(own, name, getattr(self, name), lo)

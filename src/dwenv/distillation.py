@@ -344,7 +344,7 @@ def main(argv=None, prog: str | None = None) -> int:
     from tqdm import tqdm
 
     from dwenv.dagger import collect, contact_weights, fit_actor
-    from dwenv.learned import SB3Policy
+    from dwenv.learned import OBSERVATION_FIELDS, SB3Policy
     from dwenv.provenance import provenance, write_json
     from dwenv.training import plot_learning_curve
 
@@ -407,8 +407,7 @@ def main(argv=None, prog: str | None = None) -> int:
                 continue
             seed = 600_000 + args.seed * 100_000 + it * 1000 + int(ks[0])
             # the student observes as it is flown: its own observation settings, every config
-            sees = cfg.replace(n_neighbors=config.n_neighbors,
-                               neighbor_metric=config.neighbor_metric)
+            sees = cfg.replace(**{k: getattr(config, k) for k in OBSERVATION_FIELDS})
             x, y, won = collect(teacher, student if beta < 1 else None, cfg, len(ks), seed,
                                 beta, every=args.every, obs_config=sees)
             got.append((x, y))

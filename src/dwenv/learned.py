@@ -77,7 +77,7 @@ def handover_spec(args: dict | None) -> HandoverSpec | None:
     return model_entry(args, "handover", HandoverSpec.from_dict)
 
 
-OBSERVATION_FIELDS = ("n_neighbors", "neighbor_metric", "observe_size")
+OBSERVATION_FIELDS = ("n_neighbors", "neighbor_metric", "observe_size", "altitude_cap")
 """EnvConfig fields that shape what a model observes; a saved model keeps its own."""
 
 
@@ -161,8 +161,10 @@ class SB3Policy:
         residual: The planner the model corrects (:mod:`dwenv.residual`). For a path it
             defaults to what the training arguments beside the model say.
         observation: EnvConfig overrides for what the model observes (``n_neighbors``,
-            ``neighbor_metric``): the model sees the episode as it was trained to, whatever
-            the evaluation config says. For a path, taken from the training arguments.
+            ``neighbor_metric``, ``observe_size``, ``altitude_cap``:
+            :data:`OBSERVATION_FIELDS`): the model sees the episode as it was trained to,
+            whatever the evaluation config says. For a path, taken from the training
+            arguments (a committed model's json may add one, as its ``altitude_cap``).
             Where ``n_neighbors`` is not given, it is read off the network's input size.
         action_repeat: The control steps the model holds each action for, its own
             control rate (``EnvConfig.action_repeat`` of its training). Under a config

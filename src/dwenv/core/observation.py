@@ -13,6 +13,7 @@ from dwenv.physics.downwash import hit_radii, in_jet_of, pair_hit_r2
 
 SELF_FEATURES = ("vel_x", "vel_y", "vel_z", "goal_dx", "goal_dy", "goal_dz", "roll", "pitch",
                  "dw_x", "dw_y", "dw_z", "altitude")
+_ALTITUDE = SELF_FEATURES.index("altitude")
 NEIGHBOR_FEATURES = ("rel_x", "rel_y", "rel_z", "rel_vx", "rel_vy", "rel_vz", "in_its_jet",
                      "valid")
 STATE_FEATURES = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "goal_x", "goal_y",
@@ -176,6 +177,9 @@ def observe(config: EnvConfig, state: EnvState, neighbors=None) -> np.ndarray:
     _observe_kernel(np.ascontiguousarray(pos), state.uav.vel, state.goal, state.uav.att,
                     state.dw_lin, idx, valid, state.uav.rot, hit_r2, radii, jet.tilt,
                     _sizes(config, pos.shape[1]), out)
+    if config.altitude_cap is not None:  # EnvConfig.altitude_cap
+        z = out[..., _ALTITUDE]
+        np.minimum(z, np.float32(config.altitude_cap), out=z)
     return out
 
 
