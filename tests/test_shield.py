@@ -538,6 +538,20 @@ def test_strong_pairs_fly_the_strong_shield_only_between_vehicles_that_out_push(
                      downwash=False, start=start, goal=start).strong_pairs is None
 
 
+def _fly_alike(policies, cfg, steps=30, seed=100100):
+    """Fly two policies from one episode of ``cfg`` for ``steps`` steps, asserting the
+    same actions at every step; returns their last states."""
+    states = [engine.reset(cfg, [np.random.default_rng(seed)]) for _ in policies]
+    for policy, state in zip(policies, states, strict=True):
+        policy.reset(cfg, state)
+    for _ in range(steps):
+        acts = [p.act(cfg, s) for p, s in zip(policies, states, strict=True)]
+        np.testing.assert_array_equal(acts[0], acts[1])
+        states = [engine.step(cfg, s, a, reward_fn=no_reward)[0]
+                  for s, a in zip(states, acts, strict=True)]
+    return states
+
+
 def test_committed_pairs_model_is_the_sized_model_with_strong_pairs():
     """distilled_sets_shield_comp_yield_lead_brake_sized_pairs: the sized model's entries
     with strong_pairs on its shield; in the Crazyflie mix under the measured jet it flies
@@ -557,14 +571,7 @@ def test_committed_pairs_model_is_the_sized_model_with_strong_pairs():
     assert pairs.shield.pair_override(EnvConfig(**mix)) is not override  # per config
     cfg = EnvConfig(**mix, downwash_params=_LITERAL)
     assert cfg.strong_pairs.all() and pairs.shield.pair_override(cfg) is None
-    states = [engine.reset(cfg, [np.random.default_rng(100100)]) for _ in range(2)]
-    for policy, state in zip((pairs, sized), states, strict=True):
-        policy.reset(cfg, state)
-    for _ in range(30):
-        acts = [p.act(cfg, s) for p, s in zip((pairs, sized), states, strict=True)]
-        np.testing.assert_array_equal(acts[0], acts[1])
-        states = [engine.step(cfg, s, a, reward_fn=no_reward)[0]
-                  for s, a in zip(states, acts, strict=True)]
+    _fly_alike((pairs, sized), cfg)
 
 
 def test_committed_capped_model_reads_its_altitude_capped_at_4_m():
@@ -581,14 +588,7 @@ def test_committed_capped_model_reads_its_altitude_capped_at_4_m():
             capped.braking) == (pairs.shield, pairs.handover, pairs.compensation,
                                 pairs.goal_yield, pairs.braking)
     cfg = EnvConfig()  # the paper scenario: every UAV below 2 m
-    states = [engine.reset(cfg, [np.random.default_rng(100100)]) for _ in range(2)]
-    for policy, state in zip((capped, pairs), states, strict=True):
-        policy.reset(cfg, state)
-    for _ in range(30):
-        acts = [p.act(cfg, s) for p, s in zip((capped, pairs), states, strict=True)]
-        np.testing.assert_array_equal(acts[0], acts[1])
-        states = [engine.step(cfg, s, a, reward_fn=no_reward)[0]
-                  for s, a in zip(states, acts, strict=True)]
+    states = _fly_alike((capped, pairs), cfg)
     # the same scene 6 m higher: the capped model reads 4 m where the other reads 7-8 m
     start = np.asarray(states[0].uav.pos[0]) + [0.0, 0.0, 6.0]
     high = EnvConfig(start=start.tolist(), goal=(start + [1.0, 0.0, 0.0]).tolist())
