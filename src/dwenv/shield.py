@@ -34,7 +34,8 @@ upright cylinder of 0.40 m by 3.0 m there, and flies ``distilled_sets_shield`` b
 bit under the measured jet (``distilled_sets_shield_comp`` adds push
 compensation: :mod:`dwenv.compensation`). In a mixed fleet where only some pairs of
 vehicles out-push one another, ``strong_pairs`` flies ``strong_jet`` for those pairs
-alone (model (a), ``distilled_sets_shield_comp_yield_lead_brake_sized_pairs``).
+alone (``distilled_sets_shield_comp_yield_lead_brake_sized_pairs``; model (a) is that
+entry with its altitude reading capped, ``..._capped``: ``EnvConfig.altitude_cap``).
 """
 
 from __future__ import annotations
