@@ -103,3 +103,55 @@ def test_committed_braking_model_is_its_base_wherever_no_pair_brakes(beside):
     while not state.done[0]:
         state = engine.step(cfg, state, base.act(cfg, state), reward_fn=no_reward)[0]
     assert state.steps[0] == 212 and state.collided[0].nonzero()[0].tolist() == [4, 18]
+
+
+def _tables(state, spec: PairBraking):
+    """The numpy tables pair braking was computed with until the thirty-fourth session
+    (``(B, N, N)``): the reference the compiled pairs must equal bit for bit."""
+    pos, vel = state.uav.pos, state.uav.vel
+    rel = pos[:, None, :, :] - pos[:, :, None, :]  # [b, i, j] = p_j - p_i
+    closing_vel = vel[:, None, :, :] - vel[:, :, None, :]
+    dist = np.linalg.norm(rel, axis=-1)
+    n = pos.shape[1]
+    dist[:, np.arange(n), np.arange(n)] = np.inf
+    toward = rel / np.maximum(dist, 1e-300)[..., None]
+    closing = -(toward * closing_vel).sum(axis=-1)
+    gap = np.maximum(dist - spec.clearance, 1e-3)
+    need = np.where((closing > 0.0) & (dist < spec.reach), closing ** 2 / (4.0 * gap), 0.0)
+    return need, -toward
+
+
+@pytest.mark.filterwarnings("ignore:EnvConfig.*touch:UserWarning")
+def test_compiled_pairs_equal_the_numpy_tables_bit_for_bit():
+    """Crowded random scenes (3 episodes of 60 UAVs in a 3 m cube, 0.5-3 m/s, some pairs
+    on one axis or at one height, so some distances are exact and some pushes have zero
+    components): the tables and the actions of the compiled pairs are numpy's floats."""
+    rng = np.random.default_rng(7)
+    start = rng.uniform(0.5, 3.5, size=(60, 3))
+    start[1] = start[0] + [0.4, 0.0, 0.0]  # on one axis: an exact distance, zero components
+    start[3, 2] = start[2, 2]  # at one height
+    cfg = EnvConfig(start=start.tolist(), goal=start.tolist(), downwash=False)
+    state = engine.reset(cfg, [np.random.default_rng(0)] * 3)
+    pos = state.uav.pos + rng.normal(scale=0.05, size=state.uav.pos.shape)
+    pos[:, 1] = pos[:, 0] + [0.4, 0.0, 0.0]
+    vel = rng.normal(size=pos.shape) * rng.uniform(0.5, 3.0, size=pos.shape[:2] + (1,))
+    vel[:, 0] = [1.5, 0.0, 0.0]
+    vel[:, 1] = [-1.5, 0.0, 0.0]
+    state = replace(state, uav=replace(state.uav, pos=pos, vel=vel))
+    action = rng.uniform(-1.0, 1.0, size=pos.shape)
+    for spec in (PairBraking(), PairBraking(0.5, 0.3, 0.8), PairBraking(0.0, 0.32, 2.5)):
+        need, away = _tables(state, spec)
+        got_need, got_away = braking(state, spec)
+        np.testing.assert_array_equal(got_need, need)
+        np.testing.assert_array_equal(np.signbit(got_away), np.signbit(away))
+        np.testing.assert_array_equal(got_away, away)
+        hit = need > spec.threshold
+        assert 0 < hit.any(axis=-1).sum() < hit.size  # some UAVs brake, not all
+        push = (away * np.where(hit, np.minimum(need, cfg.a_max), 0.0)[..., None]).sum(axis=2)
+        from dwenv.policy import acceleration_to_action
+
+        want = np.where(hit.any(axis=-1)[..., None],
+                        acceleration_to_action(cfg, action * cfg.a_max + push), action)
+        got = brake_actions(cfg, state, action, spec)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(np.signbit(got), np.signbit(want))

@@ -91,3 +91,47 @@ def test_committed_model_yields_where_the_comp_model_stays_stuck(beside):
                        lambda s: ~yielding(s, mine.goal_yield)[0][0])
         reached[name] = bool(state.arrived[0, 19])
     assert reached == {"yield": True, "comp": False}
+
+
+def _tables(state, spec: GoalYield):
+    """The numpy tables goal yielding was computed with until the thirty-fourth session:
+    the reference the compiled pairs must equal."""
+    pos, goal = state.uav.pos, state.goal
+    gap = np.linalg.norm(pos[:, :, None, :2] - goal[:, None, :, :2], axis=-1)  # [b, A, T]
+    covers = (state.arrived[:, :, None] & ~state.arrived[:, None, :]
+              & (pos[:, :, None, 2] > goal[:, None, :, 2]) & (gap < spec.radius)
+              & (state.dist[:, None, :] < spec.reach))
+    n = pos.shape[1]
+    covers[:, np.arange(n), np.arange(n)] = False
+    nearest = np.where(covers, gap, np.inf).argmin(axis=-1)
+    return covers.any(axis=-1), goal[np.arange(pos.shape[0])[:, None], nearest]
+
+
+@pytest.mark.filterwarnings("ignore:EnvConfig.*touch:UserWarning")
+def test_compiled_pairs_equal_the_numpy_tables():
+    """Crowded random scenes (4 episodes of 80 UAVs, half arrived, goals 0.1-0.6 m from
+    arrived UAVs, two goals at one distance from one UAV): the same UAVs step aside, from
+    the same goals, as the tables say."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(3)
+    start = rng.uniform(0.5, 2.5, size=(80, 3))
+    goal = start.copy()
+    goal[40:] = start[:40] + rng.uniform(-0.6, 0.6, size=(40, 3)) * [1, 1, 0.5]
+    goal[41] = start[0] + [0.2, 0.0, -0.3]
+    goal[42] = start[0] + [-0.2, 0.0, -0.4]  # as near to UAV 0 as goal 41
+    cfg = EnvConfig(start=start.tolist(), goal=goal.tolist(), downwash=False)
+    state = engine.reset(cfg, [np.random.default_rng(0)] * 4)
+    arrived = rng.uniform(size=state.arrived.shape) < 0.5
+    arrived[:, :40], arrived[:, 40:43] = True, False
+    dist = rng.uniform(0.0, 1.5, size=state.dist.shape)
+    dist[:, 41:43] = 0.5
+    state = replace(state, arrived=arrived, dist=dist)
+    for spec in (GoalYield(), GoalYield(radius=0.3, reach=0.6), GoalYield(radius=0.8)):
+        who, covered = _tables(state, spec)
+        got_who, got_covered = yielding(state, spec)
+        assert 0 < who.sum() < who.size
+        np.testing.assert_array_equal(got_who, who)
+        np.testing.assert_array_equal(got_covered[who], covered[who])
+    assert got_who[:, 0].all()
+    np.testing.assert_array_equal(got_covered[:, 0], np.broadcast_to(goal[41], (4, 3)))

@@ -11,12 +11,21 @@ that exceeds ``threshold``, the UAV adds an acceleration straight away from the
 neighbour, that deceleration capped at ``a_max``, to its command, summed over every such
 neighbour; the sum's norm is then limited to ``a_max`` as the env limits it. Every UAV
 with no such pair keeps its action bit for bit.
+
+The pairs are compiled (numba), one UAV at a time, skipping a neighbour whose distance
+along one axis alone reaches ``reach``: ``O(B N^2)`` cheap tests and no ``N x N`` tables
+(the numpy tables of sessions 28-33 cost 88 ms a step at N = 1000, these about 2 ms).
+The floats are the tables' bit for bit: each pair's in the same operations, and the
+pushes summed over the neighbours in index order from +0, as ``numpy.sum`` sums them
+(``tests/test_braking.py`` holds the tables as the reference).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from dwenv.validation import check_entry, check_non_negative, check_positive
@@ -55,22 +64,90 @@ class PairBraking:
                 "reach": self.reach}
 
 
+@numba.njit(cache=True, inline="always")
+def _pair_need(pos, vel, b, i, j, clearance, reach):
+    """The braking of UAV ``i`` for neighbour ``j``: ``(need, ux, uy, uz)``, the
+    deceleration (m/s^2) its half takes to stop closing ``clearance`` m from ``j`` (0 where
+    they do not close or lie ``reach`` or more apart) and the unit vector from ``j`` to
+    ``i``, in the operations (and so the floats) of numpy on the ``(B, N, N)`` tables."""
+    rx = pos[b, j, 0] - pos[b, i, 0]
+    ry = pos[b, j, 1] - pos[b, i, 1]
+    rz = pos[b, j, 2] - pos[b, i, 2]
+    cx = vel[b, j, 0] - vel[b, i, 0]
+    cy = vel[b, j, 1] - vel[b, i, 1]
+    cz = vel[b, j, 2] - vel[b, i, 2]
+    dist = math.sqrt((rx * rx + ry * ry) + rz * rz)  # np.linalg.norm's sum, from 0
+    d = max(dist, 1e-300)
+    tx, ty, tz = rx / d, ry / d, rz / d
+    closing = -((tx * cx + ty * cy) + tz * cz)
+    need = 0.0
+    if closing > 0.0 and dist < reach:
+        need = closing * closing / (4.0 * max(dist - clearance, GAP_FLOOR))
+    return need, -tx, -ty, -tz
+
+
+@numba.njit(cache=True)
+def _braking_tables(pos, vel, clearance, reach, need, away):
+    n_batch, n = pos.shape[0], pos.shape[1]
+    for b in range(n_batch):
+        for i in range(n):
+            for j in range(n):
+                if j == i:
+                    need[b, i, j] = 0.0
+                    away[b, i, j] = -0.0  # the tables' -(0 / inf)
+                    continue
+                need[b, i, j], away[b, i, j, 0], away[b, i, j, 1], away[b, i, j, 2] = (
+                    _pair_need(pos, vel, b, i, j, clearance, reach))
+
+
+@numba.njit(cache=True)
+def _brake_push(pos, vel, clearance, reach, threshold, a_max, push, hit):
+    """Each UAV's braking, summed over its neighbours that need more than ``threshold``
+    (each capped at ``a_max``), into ``push`` ``(B, N, 3)``; ``hit`` ``(B, N)``: whether
+    it has one. Returns whether any UAV has."""
+    n_batch, n = pos.shape[0], pos.shape[1]
+    any_hit = False
+    for b in range(n_batch):
+        for i in range(n):
+            sx = sy = sz = 0.0
+            h = False
+            for j in range(n):
+                if j == i:
+                    continue
+                # the distance is at least each axis' (sqrt(fl(x^2)) = |x|, sums of
+                # squares only grow): from `reach` on along one, need is 0 (exact)
+                if (abs(pos[b, j, 0] - pos[b, i, 0]) >= reach
+                        or abs(pos[b, j, 1] - pos[b, i, 1]) >= reach
+                        or abs(pos[b, j, 2] - pos[b, i, 2]) >= reach):
+                    continue
+                need, ux, uy, uz = _pair_need(pos, vel, b, i, j, clearance, reach)
+                if need > threshold:
+                    w = min(need, a_max)
+                    sx += ux * w
+                    sy += uy * w
+                    sz += uz * w
+                    h = True
+            push[b, i, 0], push[b, i, 1], push[b, i, 2] = sx, sy, sz
+            hit[b, i] = h
+            any_hit = any_hit or h
+    return any_hit
+
+
+def _arrays(state):
+    return (np.ascontiguousarray(state.uav.pos, dtype=np.float64),
+            np.ascontiguousarray(state.uav.vel, dtype=np.float64))
+
+
 def braking(state, spec: PairBraking) -> tuple[np.ndarray, np.ndarray]:
     """``(need, away)``: ``(B, N, N)`` the deceleration (m/s^2) UAV ``i`` needs, for its
     half, to stop closing on ``j`` ``clearance`` m from it (0 for pairs not closing,
     beyond ``reach``, and ``i == j``), and ``(B, N, N, 3)`` the unit vector from ``j`` to
-    ``i``. ``O(B N^2)`` memory."""
-    pos, vel = state.uav.pos, state.uav.vel
-    rel = pos[:, None, :, :] - pos[:, :, None, :]  # [b, i, j] = p_j - p_i
-    closing_vel = vel[:, None, :, :] - vel[:, :, None, :]
-    dist = np.linalg.norm(rel, axis=-1)
-    n = pos.shape[1]
-    dist[:, np.arange(n), np.arange(n)] = np.inf
-    toward = rel / np.maximum(dist, 1e-300)[..., None]
-    closing = -(toward * closing_vel).sum(axis=-1)
-    gap = np.maximum(dist - spec.clearance, GAP_FLOOR)
-    need = np.where((closing > 0.0) & (dist < spec.reach), closing ** 2 / (4.0 * gap), 0.0)
-    return need, -toward
+    ``i``. ``O(B N^2)`` memory: for looking at pairs; :func:`brake_actions` needs none."""
+    pos, vel = _arrays(state)
+    b, n = pos.shape[:2]
+    need, away = np.empty((b, n, n)), np.empty((b, n, n, 3))
+    _braking_tables(pos, vel, float(spec.clearance), float(spec.reach), need, away)
+    return need, away
 
 
 def brake_actions(config, state, action: np.ndarray, spec: PairBraking) -> np.ndarray:
@@ -84,10 +161,11 @@ def brake_actions(config, state, action: np.ndarray, spec: PairBraking) -> np.nd
         raise ValueError(f"action_type = {config.action_type!r}: pair braking reads "
                          "acceleration actions (action_type='acceleration')")
     action = np.asarray(action, dtype=np.float64)
-    need, away = braking(state, spec)
-    hit = need > spec.threshold
-    if not hit.any():
+    pos, vel = _arrays(state)
+    push = np.empty(pos.shape)
+    hit = np.empty(pos.shape[:2], dtype=np.bool_)
+    if not _brake_push(pos, vel, float(spec.clearance), float(spec.reach),
+                       float(spec.threshold), float(config.a_max), push, hit):
         return action
-    push = (away * np.where(hit, np.minimum(need, config.a_max), 0.0)[..., None]).sum(axis=2)
     braked = acceleration_to_action(config, action * config.a_max + push)
-    return np.where(hit.any(axis=-1)[..., None], braked, action)
+    return np.where(hit[..., None], braked, action)

@@ -11,12 +11,19 @@ arrived UAV flies straight away from that goal, at its own height, to ``radius +
 margin`` from it (a velocity ``gain (target - p)`` horizontally and none vertically,
 tracked as the planners track theirs), through the policy's shield where it has one.
 Every other UAV keeps its action bit for bit.
+
+The pairs (arrived UAV, traveller's goal) are compiled (numba), without the ``N x N``
+tables of sessions 29-33 (33 ms a step at N = 1000) and with the same choices: the same
+distances, and the nearest goal the first of the nearest in index order, as
+``numpy.argmin`` picks it (``tests/test_yielding.py`` holds the tables as the reference).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from dwenv.validation import check_entry, check_non_negative, check_positive
@@ -54,19 +61,44 @@ class GoalYield:
                 "margin": self.margin}
 
 
+@numba.njit(cache=True)
+def _yielding_kernel(pos, goal, arrived, dist, radius, reach, who, nearest):
+    n_batch, n = pos.shape[0], pos.shape[1]
+    for b in range(n_batch):
+        for i in range(n):
+            who[b, i] = False
+            nearest[b, i] = 0  # numpy.argmin of no candidate (all inf): the first
+            if not arrived[b, i]:
+                continue
+            best = math.inf
+            for j in range(n):
+                if j == i or arrived[b, j] or not dist[b, j] < reach:
+                    continue
+                if not pos[b, i, 2] > goal[b, j, 2]:
+                    continue
+                dx = pos[b, i, 0] - goal[b, j, 0]
+                dy = pos[b, i, 1] - goal[b, j, 1]
+                if abs(dx) >= radius or abs(dy) >= radius:
+                    continue  # the gap is at least either (exact in floats)
+                gap = math.sqrt(dx * dx + dy * dy)  # np.linalg.norm's sum, from 0
+                if gap < radius and gap < best:  # strictly: the first of equal gaps
+                    best = gap
+                    nearest[b, i] = j
+                    who[b, i] = True
+
+
 def yielding(state, spec: GoalYield) -> tuple[np.ndarray, np.ndarray]:
     """``(who, goal)``: ``(B, N)`` bool, the arrived UAVs that step aside, and ``(B, N,
     3)`` the goal each steps aside from (the nearest, horizontally, of those it covers;
-    meaningless where ``who`` is False). ``O(B N^2)`` memory."""
-    pos, goal = state.uav.pos, state.goal
-    gap = np.linalg.norm(pos[:, :, None, :2] - goal[:, None, :, :2], axis=-1)  # [b, A, T]
-    covers = (state.arrived[:, :, None] & ~state.arrived[:, None, :]
-              & (pos[:, :, None, 2] > goal[:, None, :, 2]) & (gap < spec.radius)
-              & (state.dist[:, None, :] < spec.reach))
-    n = pos.shape[1]
-    covers[:, np.arange(n), np.arange(n)] = False
-    nearest = np.where(covers, gap, np.inf).argmin(axis=-1)
-    return covers.any(axis=-1), goal[np.arange(pos.shape[0])[:, None], nearest]
+    meaningless where ``who`` is False)."""
+    pos = np.ascontiguousarray(state.uav.pos, dtype=np.float64)
+    goal = np.ascontiguousarray(state.goal, dtype=np.float64)
+    b, n = pos.shape[:2]
+    who, nearest = np.empty((b, n), dtype=np.bool_), np.empty((b, n), dtype=np.int64)
+    _yielding_kernel(pos, goal, np.ascontiguousarray(state.arrived, dtype=np.bool_),
+                     np.ascontiguousarray(state.dist, dtype=np.float64),
+                     float(spec.radius), float(spec.reach), who, nearest)
+    return who, goal[np.arange(b)[:, None], nearest]
 
 
 def yield_actions(config, state, action: np.ndarray, spec: GoalYield,
