@@ -71,8 +71,27 @@ def test_altitude_cap_caps_only_the_altitude_feature():
     np.testing.assert_array_equal(observe(above, state), a)
 
 
+def test_goal_cap_scales_only_the_goal_offsets_beyond_it():
+    # goals 8 m, 3 m and 0 m away: a cap of 5 m reads UAV 0's offset 5 m long, the same
+    # direction, and leaves the others' bits
+    goal = [[8.0 * 0.6, 8.0 * 0.8, 2.0], [0.0, 3.0, 1.2], [0.5, 0.0, 2.0]]
+    plain = EnvConfig(start=START, goal=goal, n_neighbors=2)
+    capped = plain.replace(goal_cap=5.0)
+    state = engine.reset(plain, [np.random.default_rng(0)])
+    a, b = observe(plain, state), observe(capped, state)
+    g = slice(SELF_FEATURES.index("goal_dx"), SELF_FEATURES.index("goal_dz") + 1)
+    np.testing.assert_array_equal(a[0, 0, g], np.float32([4.8, 6.4, 0.0]))
+    np.testing.assert_allclose(b[0, 0, g], [3.0, 4.0, 0.0], rtol=1e-6)
+    np.testing.assert_array_equal(b[0, 1:, g], a[0, 1:, g])  # within the cap: bit for bit
+    keep = np.ones(a.shape[-1], dtype=bool)
+    keep[g] = False
+    np.testing.assert_array_equal(a[..., keep], b[..., keep])  # every other feature
+    np.testing.assert_array_equal(observe(plain.replace(goal_cap=8.5), state), a)
+
+
+@pytest.mark.parametrize("field", ["altitude_cap", "goal_cap"])
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), "4"])
-def test_bad_altitude_cap_is_rejected(bad):
-    with pytest.raises(ValueError, match=r"EnvConfig.altitude_cap = .*must be None or a finite "
+def test_bad_observation_cap_is_rejected(field, bad):
+    with pytest.raises(ValueError, match=rf"EnvConfig.{field} = .*must be None or a finite "
                                          r"number > 0"):
-        EnvConfig(altitude_cap=bad)
+        EnvConfig(**{field: bad})

@@ -123,6 +123,8 @@ def test_dwenv_models_lists_every_committed_model_with_its_layers(capsys):
     assert entries["ppo_paper4"]["action_repeat"] == 5 and entries["ppo_paper4"]["layers"] == []
     capped = entries["distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped"]
     assert capped["altitude_cap"] == 4.0 and a["altitude_cap"] is None
+    assert capped["goal_cap"] is None and entries[
+        "distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal"]["goal_cap"] == 6.0
     assert 0 < a["size_mb"] < 5  # the limit on a committed model
     assert main(["models", "--json"]) == 0
     assert json.loads(capsys.readouterr().out) == list(entries.values())
@@ -130,3 +132,4 @@ def test_dwenv_models_lists_every_committed_model_with_its_layers(capsys):
     out = capsys.readouterr().out
     assert "| distilled_sets_shield_comp_yield_lead_brake | distilled_sets | 1.19 |" in out
     assert "braking, altitude read up to 4 m | 10 |" in out
+    assert "braking, altitude read up to 4 m, goal distance read up to 6 m | 10 |" in out

@@ -597,3 +597,26 @@ def test_committed_capped_model_reads_its_altitude_capped_at_4_m():
         policy.reset(high, state)
     acts = [p.act(high, s) for p, s in zip((capped, pairs), pair, strict=True)]
     assert not np.array_equal(acts[0], acts[1])
+
+
+def test_committed_goal_capped_model_reads_its_goal_within_6_m():
+    """distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal: the capped
+    model with ``goal_cap = 6`` among its observation settings; with every goal within 6
+    m the same actions step by step, with a goal 15 m away a different reading."""
+    pytest.importorskip("stable_baselines3")
+    from dwenv.learned import SB3Policy
+
+    goal = SB3Policy("distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal")
+    capped = SB3Policy("distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped")
+    assert goal.observation == {**capped.observation, "goal_cap": 6.0}
+    assert (goal.shield, goal.handover, goal.compensation, goal.goal_yield,
+            goal.braking) == (capped.shield, capped.handover, capped.compensation,
+                              capped.goal_yield, capped.braking)
+    states = _fly_alike((goal, capped), EnvConfig())  # the paper scenario: goals < 6 m
+    start = np.asarray(states[0].uav.pos[0])
+    far = EnvConfig(start=start.tolist(), goal=(start + [15.0, 0.0, 0.0]).tolist())
+    pair = [engine.reset(far, [np.random.default_rng(0)]) for _ in range(2)]
+    for policy, state in zip((goal, capped), pair, strict=True):
+        policy.reset(far, state)
+    acts = [p.act(far, s) for p, s in zip((goal, capped), pair, strict=True)]
+    assert not np.array_equal(acts[0], acts[1])

@@ -510,8 +510,9 @@ def cmd_models(args: argparse.Namespace) -> int:
     print("| --- | --- | --- | --- | --- | --- |")
     for e in entries:
         weights = "own" if e["weights"] == e["name"] else e["weights"]
-        layers = e["layers"] + ([f"altitude read up to {e['altitude_cap']:g} m"]
-                                if e["altitude_cap"] is not None else [])
+        layers = e["layers"] + [f"{what} read up to {e[key]:g} m" for what, key in (
+            ("altitude", "altitude_cap"), ("goal distance", "goal_cap"))
+            if e[key] is not None]
         print(f"| {e['name']} | {weights} | {e['size_mb']:.2f} | "
               f"{', '.join(layers) or '-'} | {e['n_neighbors'] or '-'} | "
               f"{e['action_repeat']} step(s) |")

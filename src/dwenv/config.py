@@ -267,6 +267,15 @@ class EnvConfig:
             committed model that meets 8-10 m in a drone show (docs/RL.md, "A cap on the
             altitude the network reads") stops short of its goal there, and with the
             feature capped at 4 m flies through. Only feature 11 of the own block changes.
+        goal_cap: The observation's goal offset (features 3-5) reads at most this long,
+            m: a longer offset is scaled along itself to this length, a waypoint ``cap``
+            m toward the goal; ``None`` (default): the offset itself. A learned policy
+            has seen only the goal distances of its training (at most 5.5 m in the
+            generalisation set); a committed model that meets goals 22-40 m away in a
+            1000-UAV drone show (docs/RL.md, "A cap on the goal distance the network
+            reads") flies at up to 14 m/s there and collides, and with the offset capped
+            at 6 m flies the show without a collision. Only features 3-5 of the own block
+            change, and only for UAVs beyond the cap.
         arrival_tol: A UAV is at its goal within this distance, m.
         arrival_rule: ``"latched"`` (default, as in every door and Table 1): success
             when every UAV has been at its goal at least once (a hovering UAV counts from
@@ -304,6 +313,7 @@ class EnvConfig:
     sensing_range: float = 3.0
     observe_size: bool = False
     altitude_cap: float | None = None
+    goal_cap: float | None = None
     arrival_tol: float = 0.1
     arrival_rule: Literal["simultaneous", "latched"] = "latched"
     body_height: float = 0.05
@@ -336,6 +346,7 @@ class EnvConfig:
         for name in ("downwash", "terminate_on_collision", "render_shapes", "observe_size"):
             check_bool(own, name, getattr(self, name))
         check_optional_positive(own, "altitude_cap", self.altitude_cap)
+        check_optional_positive(own, "goal_cap", self.goal_cap)
         for name, lo in (("substeps", 1), ("action_repeat", 1), ("n_neighbors", 0),
                          ("render_trail", 0)):
             check_int(own, name, getattr(self, name), lo)

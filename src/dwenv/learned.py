@@ -77,7 +77,8 @@ def handover_spec(args: dict | None) -> HandoverSpec | None:
     return model_entry(args, "handover", HandoverSpec.from_dict)
 
 
-OBSERVATION_FIELDS = ("n_neighbors", "neighbor_metric", "observe_size", "altitude_cap")
+OBSERVATION_FIELDS = ("n_neighbors", "neighbor_metric", "observe_size", "altitude_cap",
+                      "goal_cap")
 """EnvConfig fields that shape what a model observes; a saved model keeps its own."""
 
 
@@ -165,7 +166,7 @@ class SB3Policy:
         residual: The planner the model corrects (:mod:`dwenv.residual`). For a path it
             defaults to what the training arguments beside the model say.
         observation: EnvConfig overrides for what the model observes (``n_neighbors``,
-            ``neighbor_metric``, ``observe_size``, ``altitude_cap``:
+            ``neighbor_metric``, ``observe_size``, ``altitude_cap``, ``goal_cap``:
             :data:`OBSERVATION_FIELDS`): the model sees the episode as it was trained to,
             whatever the evaluation config says. For a path, taken from the training
             arguments (a committed model's json may add one, as its ``altitude_cap``).

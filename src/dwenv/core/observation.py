@@ -14,6 +14,7 @@ from dwenv.physics.downwash import hit_radii, in_jet_of, pair_hit_r2
 SELF_FEATURES = ("vel_x", "vel_y", "vel_z", "goal_dx", "goal_dy", "goal_dz", "roll", "pitch",
                  "dw_x", "dw_y", "dw_z", "altitude")
 _ALTITUDE = SELF_FEATURES.index("altitude")
+_GOAL = slice(SELF_FEATURES.index("goal_dx"), SELF_FEATURES.index("goal_dz") + 1)
 NEIGHBOR_FEATURES = ("rel_x", "rel_y", "rel_z", "rel_vx", "rel_vy", "rel_vz", "in_its_jet",
                      "valid")
 STATE_FEATURES = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "goal_x", "goal_y",
@@ -180,7 +181,18 @@ def observe(config: EnvConfig, state: EnvState, neighbors=None) -> np.ndarray:
     if config.altitude_cap is not None:  # EnvConfig.altitude_cap
         z = out[..., _ALTITUDE]
         np.minimum(z, np.float32(config.altitude_cap), out=z)
+    if config.goal_cap is not None:  # EnvConfig.goal_cap
+        _cap_length(out[..., _GOAL], np.float32(config.goal_cap))
     return out
+
+
+def _cap_length(vec: np.ndarray, cap: np.float32) -> None:
+    """Scale the rows of ``vec`` (``(..., 3)`` float32, a view) longer than ``cap`` along
+    themselves to length ``cap``, in place; the others keep their bits."""
+    length = np.sqrt(np.einsum("...i,...i->...", vec, vec))
+    over = length > cap
+    if over.any():
+        vec[over] *= (cap / length[over])[:, None]
 
 
 _NO_SIZES = np.zeros(0)

@@ -96,8 +96,8 @@ def catalogue() -> list[dict]:
     """One entry per committed model (``dwenv models``): its name, the model whose
     ``.zip`` it flies and that file's size, the layers its json puts over the network
     (``residual_base`` names the planner a residual corrects), the neighbours it
-    observes, the altitude its observation is capped at (``None``: not capped) and the
-    control steps it holds each action for."""
+    observes, the altitude and the goal distance its observation is capped at (``None``:
+    not capped) and the control steps it holds each action for."""
     out = []
     for name in available():
         args = json.loads((MODELS_DIR / f"{name}.json").read_text()) if (
@@ -110,5 +110,6 @@ def catalogue() -> list[dict]:
                     "layers": layers, "n_neighbors": args.get("n_neighbors"),
                     "altitude_cap": (args.get("env") or {}).get(
                         "altitude_cap", args.get("altitude_cap")),
+                    "goal_cap": (args.get("env") or {}).get("goal_cap", args.get("goal_cap")),
                     "action_repeat": args.get("action_repeat", 1)})
     return out
