@@ -270,8 +270,8 @@ class EnvConfig:
         goal_cap: The observation's goal offset (features 3-5) reads at most this long,
             m: a longer offset is scaled along itself to this length, a waypoint ``cap``
             m toward the goal; ``None`` (default): the offset itself. A learned policy
-            has seen only the goal distances of its training (at most 5.5 m in the
-            generalisation set); a committed model that meets goals 22-40 m away in a
+            has seen only the goal distances of its training (the paper scenario's
+            reach 5.5 m); a committed model that meets goals 22-41 m away in a
             1000-UAV drone show (docs/RL.md, "A cap on the goal distance the network
             reads") flies at up to 14 m/s there and collides, and with the offset capped
             at 6 m flies the show without a collision. Only features 3-5 of the own block
