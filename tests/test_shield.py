@@ -552,6 +552,22 @@ def _fly_alike(policies, cfg, steps=30, seed=100100):
     return states
 
 
+def _same_layers_but(new, base, **observation):
+    """``new`` flies ``base``'s layers, with ``observation`` added to its observation
+    settings."""
+    assert new.observation == {**base.observation, **observation}
+    assert (new.shield, new.handover, new.compensation, new.goal_yield, new.braking) == (
+        base.shield, base.handover, base.compensation, base.goal_yield, base.braking)
+
+
+def _first_actions(policies, cfg):
+    """Each policy's first action on one episode of ``cfg``."""
+    states = [engine.reset(cfg, [np.random.default_rng(0)]) for _ in policies]
+    for policy, state in zip(policies, states, strict=True):
+        policy.reset(cfg, state)
+    return [p.act(cfg, s) for p, s in zip(policies, states, strict=True)]
+
+
 def test_committed_pairs_model_is_the_sized_model_with_strong_pairs():
     """distilled_sets_shield_comp_yield_lead_brake_sized_pairs: the sized model's entries
     with strong_pairs on its shield; in the Crazyflie mix under the measured jet it flies
@@ -583,19 +599,13 @@ def test_committed_capped_model_reads_its_altitude_capped_at_4_m():
 
     capped = SB3Policy("distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped")
     pairs = SB3Policy("distilled_sets_shield_comp_yield_lead_brake_sized_pairs")
-    assert capped.observation == {**pairs.observation, "altitude_cap": 4.0}
-    assert (capped.shield, capped.handover, capped.compensation, capped.goal_yield,
-            capped.braking) == (pairs.shield, pairs.handover, pairs.compensation,
-                                pairs.goal_yield, pairs.braking)
+    _same_layers_but(capped, pairs, altitude_cap=4.0)
     cfg = EnvConfig()  # the paper scenario: every UAV below 2 m
     states = _fly_alike((capped, pairs), cfg)
     # the same scene 6 m higher: the capped model reads 4 m where the other reads 7-8 m
     start = np.asarray(states[0].uav.pos[0]) + [0.0, 0.0, 6.0]
     high = EnvConfig(start=start.tolist(), goal=(start + [1.0, 0.0, 0.0]).tolist())
-    pair = [engine.reset(high, [np.random.default_rng(0)]) for _ in range(2)]
-    for policy, state in zip((capped, pairs), pair, strict=True):
-        policy.reset(high, state)
-    acts = [p.act(high, s) for p, s in zip((capped, pairs), pair, strict=True)]
+    acts = _first_actions((capped, pairs), high)
     assert not np.array_equal(acts[0], acts[1])
 
 
@@ -608,15 +618,9 @@ def test_committed_goal_capped_model_reads_its_goal_within_6_m():
 
     goal = SB3Policy("distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal")
     capped = SB3Policy("distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped")
-    assert goal.observation == {**capped.observation, "goal_cap": 6.0}
-    assert (goal.shield, goal.handover, goal.compensation, goal.goal_yield,
-            goal.braking) == (capped.shield, capped.handover, capped.compensation,
-                              capped.goal_yield, capped.braking)
+    _same_layers_but(goal, capped, goal_cap=6.0)
     states = _fly_alike((goal, capped), EnvConfig())  # the paper scenario: goals < 6 m
     start = np.asarray(states[0].uav.pos[0])
     far = EnvConfig(start=start.tolist(), goal=(start + [15.0, 0.0, 0.0]).tolist())
-    pair = [engine.reset(far, [np.random.default_rng(0)]) for _ in range(2)]
-    for policy, state in zip((goal, capped), pair, strict=True):
-        policy.reset(far, state)
-    acts = [p.act(far, s) for p, s in zip((goal, capped), pair, strict=True)]
+    acts = _first_actions((goal, capped), far)
     assert not np.array_equal(acts[0], acts[1])
