@@ -90,14 +90,14 @@ class PaperScenario:
         random, discs of that diameter fill about half of its area widened by one
         diameter (their centres may lie on its edges; measured: 26, 34 and 72 points
         in 1 x 2.92, 1 x 3.42 and 2.5 x 3.42 m at 0.3 m, the estimate 29, 34, 73)."""
-        w, l, h = self.size
+        length = self.size[1]
         d, jet = self.travel_depth, self.jet_clearance
         disc = math.pi * (jet / 2.0) ** 2
-        holds = (f", which holds about {int(0.5 * (d + jet) * (l + jet) / disc)} points "
+        holds = (f", which holds about {int(0.5 * (d + jet) * (length + jet) / disc)} points "
                  "placed at random" if disc > 0 else "")
         return (f"PaperScenario: cannot place n_travel = {self.n_travel} starts or goals "
                 f"{jet} m apart sideways (jet_clearance) and {self.min_separation} m apart "
-                f"(min_separation) in a travel_depth = {d} m x {l} m slab beside the box, "
+                f"(min_separation) in a travel_depth = {d} m x {length} m slab beside the box, "
                 f"clear of the hovering UAVs{holds}: raise travel_depth (the slabs' depth "
                 "along the crossing) or lower jet_clearance")
 
