@@ -115,7 +115,7 @@ def observed_neighbors(actor_dim: int, residual: bool, size: bool = False) -> in
 # UAV's action independent of the episodes flown beside it and of those already finished,
 # so an episode re-flown alone (`dwenv record --seed`) repeats its batch's floats.
 # 64, not the 256 of sessions 18-33: one episode of 20 or 30 UAVs padded to 256 rows cost
-# 3.5-5x the network time of 64; from about 1000 rows on the two cost the same. On this
+# about 4x the network time of 64; from about 400 rows on the two cost the same. On this
 # machine class every committed network gives the same floats with blocks of 12 to 1024
 # rows, so episodes flown with 256 fly the same (`benchmarks/bench_policy.py` checks it).
 ROW_BLOCK = 64
