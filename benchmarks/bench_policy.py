@@ -9,7 +9,12 @@ block, against blocks of 256 rows (the size until the thirty-fourth session), an
 whether the two give the same floats on this machine: BLAS picks its kernel by the
 matrix's size, so that is a fact of the machine, not of the code (a fixed block is what
 makes a row's action independent of the rows beside it). Times are the best of
-``--repeats`` calls.
+``--repeats`` calls. The last row times model (a)'s whole decision (``SB3Policy.act``:
+its network and every layer over it, the shield, pair braking, goal yielding ...) on the
+``swarm`` scenario at ``--swarm`` UAVs (default 1000), the mean over ``--steps`` control
+steps of the show after 5 left out (`..._capped` on the tree before pair braking and
+goal yielding were compiled: 173.6 ms a step at N = 1000, against 20.9 ms after; most of
+the difference those layers' ``N x N`` numpy tables).
 """
 
 from __future__ import annotations
@@ -39,6 +44,8 @@ def best_ms(fn, repeats: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=20, help="calls timed per row")
+    parser.add_argument("--swarm", type=int, default=1000, help="UAVs of the swarm row")
+    parser.add_argument("--steps", type=int, default=30, help="steps timed in the swarm row")
     args = parser.parse_args()
     import torch
 
@@ -65,6 +72,33 @@ def main() -> None:
             new = best_ms(lambda r=rows, mdl=model: predict_rows(mdl, r), args.repeats)
             same = np.array_equal(predict_rows(model, rows), old_act)
             print(f"{name:>24} {m:>6} {new:>10.3f} {old:>10.3f} {'yes' if same else 'NO':>12}")
+    swarm_row(MODEL_A, args.swarm, args.steps)
+
+
+MODEL_A = "distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal"
+
+
+def swarm_row(name: str, n: int, steps: int) -> None:
+    """Mean ms of ``SB3Policy.act`` on the swarm show at ``n`` UAVs (docstring)."""
+    import dwenv
+    from dwenv.core import engine
+    from dwenv.evaluation import no_reward
+    from dwenv.learned import SB3Policy
+
+    cfg = dwenv.EnvConfig(scenario="swarm", scenario_params={"n": n}, max_time=60.0,
+                          terminate_on_collision=False)
+    policy = SB3Policy(name)
+    state = engine.reset(cfg, [np.random.default_rng(0)])
+    policy.reset(cfg, state)
+    total = 0.0
+    for k in range(steps + 5):
+        t0 = time.perf_counter()
+        action = policy.act(cfg, state)
+        if k >= 5:  # the first steps compile and warm the caches
+            total += time.perf_counter() - t0
+        state = engine.step(cfg, state, action, reward_fn=no_reward)[0]
+    print(f"model (a) ({name}), SB3Policy.act on the swarm at N = {n}: "
+          f"{total / steps * 1e3:.1f} ms a step (mean of {steps})")
 
 
 if __name__ == "__main__":
