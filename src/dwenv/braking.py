@@ -14,7 +14,7 @@ with no such pair keeps its action bit for bit.
 
 The pairs are compiled (numba), one UAV at a time, skipping a neighbour whose distance
 along one axis alone reaches ``reach``: ``O(B N^2)`` cheap tests and no ``N x N`` tables
-(the numpy tables of sessions 28-33 cost 88 ms a step at N = 1000, these about 2 ms).
+(the numpy tables of sessions 28-33 cost 88 ms a step at N = 1000, these about 1 ms).
 The floats are the tables' bit for bit: each pair's in the same operations, and the
 pushes summed over the neighbours in index order from +0, as ``numpy.sum`` sums them
 (``tests/test_braking.py`` holds the tables as the reference).
