@@ -419,3 +419,19 @@ def test_jet_hits_grid_equals_all_pairs():
             a = jet_hits(pos, rot, params, search="all_pairs")
             assert a.sum() > 0
             assert np.array_equal(a, jet_hits(pos, rot, params, search="grid"))
+
+
+def test_stack_order_sorts_hits_by_depth_then_index():
+    """The shadow rule's order: by depth, equal depths by UAV index (the order all-pairs
+    finds them in), on runs with many ties and on distinct depths, against Python's sort."""
+    from dwenv.physics.downwash import _sort_hits
+
+    rng = np.random.default_rng(5)
+    for n in (0, 1, 2, 7, 56, 300):
+        for depths in (rng.uniform(0.0, 3.0, n), rng.integers(0, 4, n).astype(float)):
+            idx = rng.permutation(10 * n + 1)[:n].astype(np.int64)
+            order = np.full(n + 3, -1, dtype=np.int64)
+            _sort_hits(depths, idx, order, n)
+            expected = sorted(range(n), key=lambda k: (depths[k], idx[k]))
+            assert order[:n].tolist() == expected
+            assert (order[n:] == -1).all()

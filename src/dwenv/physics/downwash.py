@@ -173,6 +173,24 @@ def _deeper(depth, idx, a, b):
     return depth[a] > depth[b] or (depth[a] == depth[b] and idx[a] > idx[b])
 
 
+@numba.njit(cache=True)
+def _sort_hits(depth, idx, order, n):
+    """``order[:n]``: the hits ``0 .. n - 1`` in the stack rule's order (:func:`_deeper`:
+    by depth, then by UAV index, the order all-pairs finds them in): numpy's sort by
+    depth, then the rare runs of equal depths by index (an insertion pass, linear when
+    they are single). The keys are distinct, so this is the order any sort gives; until
+    the thirty-fifth session an insertion sort did it all, O(n^2) for the 30-56 hits of
+    a UAV near the top of a 1000-UAV swarm."""
+    by_depth = np.argsort(depth[:n])
+    for k in range(n):
+        order[k] = by_depth[k]
+    for k in range(1, n):
+        q = k
+        while q > 0 and _deeper(depth, idx, order[q - 1], order[q]):
+            order[q - 1], order[q] = order[q], order[q - 1]
+            q -= 1
+
+
 @numba.njit(cache=True, inline="always")
 def _depth_interval(wx, wy, hx, hy, s2, big_r, rb, depth_max):
     """The depths ``d`` in ``[0, depth_max]`` at which ``|w + d a_h| <= big_r + rb d``:
@@ -464,12 +482,7 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
             if n_hit == 0:
                 continue
             # stack rule: each jet reaches a UAV through the UAVs above it in the jet
-            for k in range(n_hit):  # insertion sort by (depth, index): the all-pairs order
-                order[k] = k
-                q = k
-                while q > 0 and _deeper(h_depth, h_j, order[q - 1], order[q]):
-                    order[q - 1], order[q] = order[q], order[q - 1]
-                    q -= 1
+            _sort_hits(h_depth, h_j, order, n_hit)
             passed = 1.0
             k = 0
             while k < n_hit:
