@@ -12,10 +12,12 @@ default (``"jet"``) and the pre-calibration ``"bounded"`` model, in the same run
 64 UAVs on the downwash kernel searches a column grid (``search="auto"``); those rows
 are also timed with the all-pairs search beside them (the same forces, bit for bit).
 The ``fleet`` rows time the mixed-fleet path (``step(..., vehicles=)``) beside the
-homogeneous one under the jet. The last rows time a whole env step at N = 1000 (the
-``swarm`` scenario flown to its goals: physics, collisions, statistics, reward and the
-observation) against its physics step alone, on the same states. The cases' times are
-the best chunk's (``time_it``); the env rows' are means over the flight.
+homogeneous one under the jet. The ``quadrature`` row times the jet model's flux
+integral alone over every jet each UAV of the (1, 1000) scene lies in: that case's
+ceiling if the rest of the step cost nothing. The last rows time a whole env step at
+N = 1000 (the ``swarm`` scenario flown to its goals: physics, collisions, statistics,
+reward and the observation) against its physics step alone, on the same states. The
+cases' times are the best chunk's (``time_it``); the env rows' are means over the flight.
 """
 
 from __future__ import annotations
@@ -116,6 +118,52 @@ def fleet_rows(seconds: float, quad) -> None:
                   f"{b * n / per_step:>15,.0f}")
 
 
+def _jet_hits(state, dw):
+    """``(offset, sigma)`` of every pair of episode 0 whose flux share the jet model's
+    kernel integrates (below the source along its axis, not ruled out by the cutoff or the
+    4 sigma reach; the kernel's own tests, all pairs at once in numpy)."""
+    from dwenv.physics.jet import jet_sigma_scalar
+
+    pos, rot = state.pos[0], state.rot[0]
+    e = pos[None, :, :] - pos[:, None, :]  # [i, j] = p_j - p_i
+    depth = -np.einsum("ijk,ik->ij", e, rot[:, :, 2])
+    dx = np.einsum("ijk,ik->ij", e, rot[:, :, 0])
+    dy = np.einsum("ijk,ik->ij", e, rot[:, :, 1])
+    r = dw.r_uav
+    sigma = jet_sigma_scalar.py_func(depth, r, dw.jet_spread, dw.jet_origin)
+    hit = ((depth > 0) & (r * r >= 2.0 * dw.jet_cutoff * sigma * sigma)
+           & (dx * dx + dy * dy <= (r + 4.0 * sigma) ** 2))
+    np.fill_diagonal(hit, False)
+    return np.sqrt(dx * dx + dy * dy)[hit], sigma[hit]
+
+
+def quadrature_row(seconds: float, quad) -> None:
+    """What the jet model's flux quadrature alone costs on the (1, 1000) scene: the jets
+    each UAV lies in, the time of the 10-node quadrature over all of them (as the kernel
+    calls it), and the agent-steps/s a step could reach if everything else were free."""
+    import numba
+
+    from dwenv.physics.jet import _GL_W, _GL_X, disc_flux_scalar
+
+    @numba.njit
+    def integrate(offset, sigma, radius, out):
+        for k in range(offset.shape[0]):
+            out[k] = disc_flux_scalar(offset[k], radius, sigma[k], _GL_X, _GL_W)[0]
+
+    dw = DownwashParams()
+    rng = np.random.default_rng(0)  # the cases' scene
+    state = scene(1, 1000, rng)
+    cmd = rng.uniform(-3, 3, size=state.pos.shape)
+    for _ in range(WARMUP_STEPS):
+        state, _ = step(state, cmd, 0.01, quad, dw)
+    offset, sigma = _jet_hits(state, dw)
+    out = np.empty(offset.shape[0])
+    per = time_it(lambda: integrate(offset, sigma, dw.r_uav, out), seconds / 2)
+    print(f"jet (1, 1000): {offset.shape[0] / 1000:.1f} jets intercepted per UAV; their flux "
+          f"quadrature alone {per * 1e3:.3f} ms a step ({per / offset.shape[0] * 1e9:.0f} ns "
+          f"each), a ceiling of {1000 / per:,.0f} agent-steps/s with everything else free")
+
+
 def goal_action(cfg, state) -> np.ndarray:
     """A go-to-goal flight for the env rows: each UAV tracks a velocity towards its goal,
     at most ``v_max`` (1.5 m/s), with gain 2 /s; normalised acceleration actions."""
@@ -199,6 +247,8 @@ def main() -> None:
                   f"{b * n / per_step:>15,.0f} {per_dw * 1e3:>12.3f}")
     print(f"{'':>8} {'B':>5} {'N':>5} {'vehicles':>11} {'step ms':>10} {'agent-steps/s':>15}")
     fleet_rows(args.seconds, quad)
+    if "jet" in args.models:
+        quadrature_row(args.seconds, quad)
     env_rows(args.env_steps)
     print(f"target at (1024, 20): {TARGET:,} agent-steps/s; at (1, 1000): 2,000,000; "
           f"VMAS (CPU, 1024 x 20, issue #2): {VMAS_1024x20} agent-steps/s")

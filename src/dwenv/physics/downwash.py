@@ -173,17 +173,25 @@ def _deeper(depth, idx, a, b):
     return depth[a] > depth[b] or (depth[a] == depth[b] and idx[a] > idx[b])
 
 
+SORT_BY_NUMPY = 24  # hits from which numpy's sort is faster than an insertion sort
+
+
 @numba.njit(cache=True)
 def _sort_hits(depth, idx, order, n):
     """``order[:n]``: the hits ``0 .. n - 1`` in the stack rule's order (:func:`_deeper`:
-    by depth, then by UAV index, the order all-pairs finds them in): numpy's sort by
-    depth, then the rare runs of equal depths by index (an insertion pass, linear when
-    they are single). The keys are distinct, so this is the order any sort gives; until
-    the thirty-fifth session an insertion sort did it all, O(n^2) for the 30-56 hits of
-    a UAV near the top of a 1000-UAV swarm."""
-    by_depth = np.argsort(depth[:n])
-    for k in range(n):
-        order[k] = by_depth[k]
+    by depth, then by UAV index, the order all-pairs finds them in). An insertion sort
+    for a few hits (most sources: 1-3 at N = 20); from ``SORT_BY_NUMPY`` on, numpy's
+    sort by depth and then an insertion pass, linear where no two depths are equal (the
+    30-56 hits of a UAV near the top of a 1000-UAV swarm, where an insertion sort alone
+    is quadratic; until the thirty-fifth session it did every source). The keys are
+    distinct, so each way gives the one order."""
+    if n >= SORT_BY_NUMPY:
+        by_depth = np.argsort(depth[:n])
+        for k in range(n):
+            order[k] = by_depth[k]
+    else:
+        for k in range(n):
+            order[k] = k
     for k in range(1, n):
         q = k
         while q > 0 and _deeper(depth, idx, order[q - 1], order[q]):
