@@ -624,3 +624,32 @@ def test_committed_goal_capped_model_reads_its_goal_within_6_m():
     far = EnvConfig(start=start.tolist(), goal=(start + [15.0, 0.0, 0.0]).tolist())
     acts = _first_actions((goal, capped), far)
     assert not np.array_equal(acts[0], acts[1])
+
+
+def test_committed_governed_model_is_the_goal_capped_model_with_a_far_speed_governor():
+    """..._capped_goal_governed: the capped-goal entry's layers and observation plus a
+    speed governor of 2.5 m/s beyond 6 m of the goal; on the paper scenario (every goal
+    within 6 m) the same actions step by step, with a goal 15 m away and a UAV already
+    flying toward it at 4 m/s a slower command."""
+    pytest.importorskip("stable_baselines3")
+    from dwenv.governor import SpeedGovernor
+    from dwenv.learned import SB3Policy
+
+    governed = SB3Policy(
+        "distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal_governed")
+    goal = SB3Policy("distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal")
+    _same_layers_but(governed, goal)
+    assert goal.governor is None
+    assert governed.governor == SpeedGovernor(limit=2.5, gain=5.0, beyond=6.0)
+    _fly_alike((governed, goal), EnvConfig())  # the paper scenario: goals < 6 m
+    cfg = EnvConfig(start=[[0.0, 0.0, 2.0], [5.0, 5.0, 2.0]],
+                    goal=[[15.0, 0.0, 2.0], [5.0, 5.0, 2.0]], max_time=60.0)
+    states = [engine.reset(cfg, [np.random.default_rng(0)]) for _ in range(2)]
+    fast = np.zeros((1, 2, 3))
+    fast[0, 0, 0] = 4.0
+    states = [replace(s, uav=replace(s.uav, vel=fast)) for s in states]
+    for policy, state in zip((governed, goal), states, strict=True):
+        policy.reset(cfg, state)
+    acts = [p.act(cfg, s) for p, s in zip((governed, goal), states, strict=True)]
+    assert acts[0][0, 0, 0] < acts[1][0, 0, 0]  # the governed UAV slows along x
+    np.testing.assert_array_equal(acts[0][0, 1], acts[1][0, 1])  # the one at its goal

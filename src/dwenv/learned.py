@@ -10,6 +10,7 @@ import numpy as np
 from dwenv.braking import PairBraking, brake_actions
 from dwenv.compensation import PushCompensation, compensate
 from dwenv.core.observation import NEIGHBOR_FEATURES, SELF_FEATURES, observe
+from dwenv.governor import SpeedGovernor, govern_actions
 from dwenv.handover import HandoverSpec, blend
 from dwenv.residual import ResidualSpec, augment, combine
 from dwenv.shapes import Shape
@@ -66,7 +67,8 @@ def model_entry(args: dict | None, key: str, reader):
     read by ``reader`` (a spec's ``from_dict``); ``None`` where there is none. The
     entries: ``"shield"`` (:mod:`dwenv.shield`), ``"handover"`` (:mod:`dwenv.handover`),
     ``"goal_yield"`` (:mod:`dwenv.yielding`), ``"compensation"``
-    (:mod:`dwenv.compensation`), ``"braking"`` (:mod:`dwenv.braking`)."""
+    (:mod:`dwenv.compensation`), ``"braking"`` (:mod:`dwenv.braking`), ``"governor"``
+    (:mod:`dwenv.governor`)."""
     if not args or not args.get(key):
         return None
     return reader(args[key])
@@ -194,6 +196,9 @@ class SB3Policy:
         braking: Pair braking (:mod:`dwenv.braking`) over the actions flown, at every
             control step, after the compensation. For a path it defaults to the
             ``"braking"`` entry of the training arguments (none where they have none).
+        governor: A speed governor (:mod:`dwenv.governor`) over the actions flown, at
+            every control step, after the braking. For a path it defaults to the
+            ``"governor"`` entry of the training arguments (none where they have none).
     """
 
     def __init__(self, model, deterministic: bool = True,
@@ -201,7 +206,8 @@ class SB3Policy:
                  action_repeat: int | None = None, handover: HandoverSpec | None = None,
                  shield: ShieldSpec | None = None,
                  compensation: PushCompensation | None = None,
-                 goal_yield: GoalYield | None = None, braking: PairBraking | None = None):
+                 goal_yield: GoalYield | None = None, braking: PairBraking | None = None,
+                 governor: SpeedGovernor | None = None):
         import torch
 
         # One thread: a small MLP's inference is faster so on 2-vCPU machines, and
@@ -233,6 +239,8 @@ class SB3Policy:
                 goal_yield = model_entry(args, "goal_yield", GoalYield.from_dict)
             if braking is None:
                 braking = model_entry(args, "braking", PairBraking.from_dict)
+            if governor is None:
+                governor = model_entry(args, "governor", SpeedGovernor.from_dict)
             model = PPO.load(path, device="cpu")
         unknown = set(observation or {}) - set(OBSERVATION_FIELDS)
         if unknown:
@@ -256,7 +264,8 @@ class SB3Policy:
         self._base = residual.make_base() if residual is not None else None
         layers = (("handover", handover, HandoverSpec), ("shield", shield, ShieldSpec),
                   ("compensation", compensation, PushCompensation),
-                  ("goal_yield", goal_yield, GoalYield), ("braking", braking, PairBraking))
+                  ("goal_yield", goal_yield, GoalYield), ("braking", braking, PairBraking),
+                  ("governor", governor, SpeedGovernor))
         for name, layer, kind in layers:
             if layer is not None and not isinstance(layer, kind):
                 raise ValueError(f"SB3Policy {name} = {layer!r}: must be a "
@@ -267,6 +276,7 @@ class SB3Policy:
         self.compensation = compensation
         self.goal_yield = goal_yield
         self.braking = braking
+        self.governor = governor
         # (env config, model's config, residual planner's config, handover planner's config)
         self._for = (None, None, None, None)
 
@@ -335,11 +345,14 @@ class SB3Policy:
         return self._flown(config, state, fresh)
 
     def _flown(self, config, state, action: np.ndarray) -> np.ndarray:
-        """The layers applied at every control step: compensation, then braking."""
+        """The layers applied at every control step: compensation, braking, then the
+        speed governor."""
         if self.compensation is not None:
             action = compensate(config, state, action, self.compensation)
         if self.braking is not None:
             action = brake_actions(config, state, action, self.braking)
+        if self.governor is not None:
+            action = govern_actions(config, state, action, self.governor)
         return action
 
     def _decide(self, config, state) -> np.ndarray:

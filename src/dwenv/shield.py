@@ -35,8 +35,9 @@ bit under the measured jet (``distilled_sets_shield_comp`` adds push
 compensation: :mod:`dwenv.compensation`). In a mixed fleet where only some pairs of
 vehicles out-push one another, ``strong_pairs`` flies ``strong_jet`` for those pairs
 alone (``distilled_sets_shield_comp_yield_lead_brake_sized_pairs``; model (a) is that
-entry with its altitude and goal-distance readings capped, ``..._capped_goal``:
-``EnvConfig.altitude_cap`` and ``goal_cap``).
+entry with its altitude and goal-distance readings capped, ``EnvConfig.altitude_cap``
+and ``goal_cap``, and a speed governor far from the goal, :mod:`dwenv.governor`:
+``..._capped_goal_governed``).
 """
 
 from __future__ import annotations

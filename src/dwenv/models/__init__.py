@@ -89,7 +89,8 @@ def describe(model: str | Path) -> Path:
 
 
 # the layers a committed model's json may put over its network, in the order they act
-LAYERS = ("residual_base", "handover", "shield", "compensation", "goal_yield", "braking")
+LAYERS = ("residual_base", "handover", "shield", "compensation", "goal_yield", "braking",
+          "governor")
 
 
 def catalogue() -> list[dict]:
