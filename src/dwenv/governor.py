@@ -28,14 +28,15 @@ class SpeedGovernor:
     """How fast a governed UAV may fly, and from how far from its goal.
 
     Attributes:
-        limit: The speed above which the governor acts, m/s (> 0).
+        limit: The speed above which the governor acts, m/s (> 0): 2.5 m/s, as model (a)
+            flies it, just above the fastest its network flies on the paper scenario.
         gain: Deceleration per m/s of overspeed along the velocity, 1/s (> 0): at least
             ``gain (s - limit)`` m/s^2 (within ``a_max``).
         beyond: The governor acts on UAVs farther than this from their goal, m (>= 0;
             0: on every UAV).
     """
 
-    limit: float = 2.0
+    limit: float = 2.5
     gain: float = 5.0
     beyond: float = 0.0
 
