@@ -57,10 +57,15 @@ class SpeedGovernor:
 def governed(state, spec: SpeedGovernor) -> np.ndarray:
     """``(B, N)`` bool: the UAVs the governor acts on, farther than ``spec.beyond`` from
     their goals and faster than ``spec.limit``."""
+    return _speeds(state, spec)[1]
+
+
+def _speeds(state, spec: SpeedGovernor) -> tuple[np.ndarray, np.ndarray]:
+    """``(speed, governed)``, ``(B, N)`` each."""
     vel = np.asarray(state.uav.vel, dtype=np.float64)
     to_goal = np.asarray(state.goal, dtype=np.float64) - state.uav.pos
     speed = np.sqrt((vel * vel).sum(-1))
-    return (speed > spec.limit) & (np.sqrt((to_goal * to_goal).sum(-1)) > spec.beyond)
+    return speed, (speed > spec.limit) & (np.sqrt((to_goal * to_goal).sum(-1)) > spec.beyond)
 
 
 def govern_actions(config, state, action: np.ndarray, spec: SpeedGovernor) -> np.ndarray:
@@ -74,11 +79,10 @@ def govern_actions(config, state, action: np.ndarray, spec: SpeedGovernor) -> np
         raise ValueError(f"action_type = {config.action_type!r}: the speed governor reads "
                          "acceleration actions (action_type='acceleration')")
     action = np.asarray(action, dtype=np.float64)
-    over = governed(state, spec)
+    speed, over = _speeds(state, spec)
     if not over.any():
         return action
     vel = np.asarray(state.uav.vel, dtype=np.float64)
-    speed = np.sqrt((vel * vel).sum(-1))
     acc = action * config.a_max
     unit = vel / np.maximum(speed, 1e-300)[..., None]
     along = (acc * unit).sum(-1)
