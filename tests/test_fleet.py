@@ -413,6 +413,45 @@ def test_scenario_spacing_is_sized_for_the_largest_body():
     assert (cfg.scenario_obj.min_separation, cfg.scenario_obj.jet_clearance) == (0.42, 0.0)
 
 
+def test_jet_column_reward_reads_each_pairs_column_in_a_mixed_fleet():
+    """The jet_column term in a mixed fleet: a 67 g UAV 2 m under a 1 kg one lies deep in
+    their pair's column (the heavy jet out-pushes a_max down to 2.83 m), both charged
+    alike, where the reference vehicle's column (0.30 m tall) reads nothing; two UAVs
+    of one vehicle read that vehicle's jet_column, the same float; the reward adds
+    weight x dt x depth."""
+    from dwenv.core.reward import jet_column_penetration, pair_penetration, shape_penetration
+
+    start = [[0, 0, 3.0], [0, 0, 1.0], [5, 0, 1.0], [5.1, 0.05, 1.17], [9, 9, 1.0]]
+    cfg = dwenv.EnvConfig(vehicle="paper", fleet=["paper", LARGE, LARGE, LARGE, "paper"],
+                          start=start, goal=[[x + 1, y, z] for x, y, z in start])
+    pc = cfg.pair_jet_columns
+    pos = np.array(start, float)[None]
+    pen = jet_column_penetration(cfg, pos)
+    assert shape_penetration(cfg, pos, cfg.jet_column)[0, :2].tolist() == [0.0, 0.0]
+    # the light one's view of the heavy one, 2 m above: the column centred offset[1, 0] up
+    depth = 1.0 - abs(2.0 - pc.offset[1, 0]) / pc.half_height[1, 0]
+    assert pc.offset[1, 0] > 1.0 and 0.4 < depth < 0.7
+    assert pen[0, 0] == pen[0, 1] == pytest.approx(depth, rel=1e-12)
+    # two crazyflie_large 0.112 m apart sideways, 0.17 m in height: their own jet_column
+    own = dwenv.EnvConfig(vehicle=LARGE).jet_column
+    want = own.penetration(pos[0, 3] - pos[0, 2])
+    assert pen[0, 2] == pen[0, 3] == want > 0.0
+    assert pen[0, 4] == 0.0  # alone
+    np.testing.assert_array_equal(pair_penetration(np.repeat(pos, 3, axis=0), pc),
+                                  np.repeat(pen, 3, axis=0))
+    with pytest.raises(ValueError, match="columns are for 5 UAVs, pos holds 4"):
+        pair_penetration(pos[:, :4], pc)
+    # the reward: weight x dt x depth on top of the same reward without the term
+    weighted = dataclasses.replace(cfg, reward=dataclasses.replace(cfg.reward, jet_column=-2.0))
+    hover = np.zeros((1, 5, 3))
+    s0 = engine.reset(cfg, [np.random.default_rng(0)])
+    s1 = engine.reset(weighted, [np.random.default_rng(0)])
+    _, r0, _ = engine.step(cfg, s0, hover)
+    s1b, r1, _ = engine.step(weighted, s1, hover)
+    np.testing.assert_allclose(r1 - r0, -2.0 * cfg.dt * jet_column_penetration(cfg, s1b.uav.pos),
+                               rtol=1e-12, atol=1e-15)
+
+
 def test_pair_jet_columns_follow_how_deep_each_vehicles_jet_reaches_the_other():
     """A mixed fleet's jet column per pair of vehicles: R[a, b] is where a's centred jet
     pushes b at a_max (the physics kernel's own push), floored at r_a + r_b; the region

@@ -173,8 +173,9 @@ class RewardWeights:
             into the UAV's jet column: an upright cylinder of radius 3 r_uav and
             half-height ``max(jet_reach(a_max), 2 r_uav)`` (0.30 m under the measured jet,
             0.84 m under ``"bounded"``), the gap within which a
-            push beats what a_max can climb against. Charges the UAV above and the one
-            below before a jet hits; usually < 0.
+            push beats what a_max can climb against; in a mixed fleet each pair's own
+            column (:attr:`EnvConfig.pair_jet_columns`). Charges the UAV above and the
+            one below before a jet hits; usually < 0.
         effort: Per (normalised action^2 x s); usually < 0.
         waiting: Per second the UAV spends farther than ``arrival_tol`` from its goal;
             usually < 0. A time cost that progress (paid per metre) does not give: a UAV
@@ -551,7 +552,8 @@ class EnvConfig:
         half-height ``jet_reach(a_max)`` at hover, at least 2 r_uav: 0.30 m under the
         measured jet (which never beats a_max at hover), 0.84 m under ``"bounded"``.
         One concept for the ``jet_column`` reward, ``orca_jet`` and the ``"jet"``
-        neighbour metric."""
+        neighbour metric (in a mixed fleet the reward and ``orca_jet`` read
+        :attr:`pair_jet_columns` instead)."""
         p = self.downwash_params
         reach = jet_reach(p, self.a_max, self.quad.g)
         return Shape("cylinder", r_alpha=3.0 * p.r_uav, h_alpha=2.0 * max(reach, 2.0 * p.r_uav))
