@@ -75,7 +75,8 @@ def main() -> None:
     swarm_row(MODEL_A, args.swarm, args.steps)
 
 
-MODEL_A = "distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal_governed"
+MODEL_A = ("distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal_governed"
+           "_floor")
 
 
 def swarm_row(name: str, n: int, steps: int) -> None:

@@ -60,6 +60,8 @@ def test_committed_models_resolve_by_name_and_bad_names_list_them(tmp_path):
                            "distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal",
                            "distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal"
                            "_governed",
+                           "distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal"
+                           "_governed_floor",
                            "distilled_sets_shield_strong",
                            "ppo_paper4",
                            "residual_orca_jet_fade",
@@ -82,6 +84,8 @@ def test_committed_models_resolve_by_name_and_bad_names_list_them(tmp_path):
                   "distilled_sets",
               "distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal_governed":
                   "distilled_sets",
+              "distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal_governed"
+              "_floor": "distilled_sets",
               "distilled_sets_shield_strong": "distilled_sets",
               "residual_orca_jet_fade": "residual_orca_jet_sphere"}
     for name in available():

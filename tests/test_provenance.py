@@ -128,6 +128,9 @@ def test_dwenv_models_lists_every_committed_model_with_its_layers(capsys):
     governed = entries["distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal_governed"]
     assert governed["layers"] == ["handover", "shield", "compensation", "goal_yield", "braking",
                                   "governor"] and governed["goal_cap"] == 6.0
+    floor = entries["distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal_governed"
+                    "_floor"]
+    assert floor["layers"] == [*governed["layers"], "ground_barrier"]
     assert 0 < a["size_mb"] < 5  # the limit on a committed model
     assert main(["models", "--json"]) == 0
     assert json.loads(capsys.readouterr().out) == list(entries.values())
@@ -137,3 +140,5 @@ def test_dwenv_models_lists_every_committed_model_with_its_layers(capsys):
     assert "braking, altitude read up to 4 m | 10 |" in out
     assert "braking, altitude read up to 4 m, goal distance read up to 6 m | 10 |" in out
     assert "braking, governor, altitude read up to 4 m, goal distance read up to 6 m | 10 |" in out
+    assert ("braking, governor, ground_barrier, altitude read up to 4 m, goal distance read up "
+            "to 6 m | 10 |") in out

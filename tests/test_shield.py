@@ -653,3 +653,46 @@ def test_committed_governed_model_is_the_goal_capped_model_with_a_far_speed_gove
     acts = [p.act(cfg, s) for p, s in zip((governed, goal), states, strict=True)]
     assert acts[0][0, 0, 0] < acts[1][0, 0, 0]  # the governed UAV slows along x
     np.testing.assert_array_equal(acts[0][0, 1], acts[1][0, 1])  # the one at its goal
+
+
+def test_committed_floor_model_is_the_governed_model_with_a_ground_barrier():
+    """..._governed_floor: the governed entry's layers and observation plus a ground
+    barrier (floor 0.3 m, rate 2 /s); high above the ground the same actions step by
+    step, and a UAV diving at 1 m/s 0.6 m up commanded to climb."""
+    pytest.importorskip("stable_baselines3")
+    from dwenv.floor import GroundBarrier
+    from dwenv.learned import SB3Policy
+
+    name = "distilled_sets_shield_comp_yield_lead_brake_sized_pairs_capped_goal_governed"
+    floor = SB3Policy(name + "_floor")
+    governed = SB3Policy(name)
+    _same_layers_but(floor, governed)
+    assert floor.governor == governed.governor and governed.ground_barrier is None
+    assert floor.ground_barrier == GroundBarrier(floor=0.3, rate=2.0)
+    # an episode of the paper scenario lifted 3 m: nobody near the floor
+    cfg = EnvConfig()
+    states = []
+    for policy in (floor, governed):
+        s = engine.reset(cfg, [np.random.default_rng(100100)])
+        up = np.array([0.0, 0.0, 3.0])
+        s = replace(s, uav=replace(s.uav, pos=s.uav.pos + up), start=s.start + up,
+                    goal=s.goal + up)
+        policy.reset(cfg, s)
+        states.append(s)
+    for _ in range(30):
+        acts = [p.act(cfg, s) for p, s in zip((floor, governed), states, strict=True)]
+        np.testing.assert_array_equal(acts[0], acts[1])
+        states = [engine.step(cfg, s, a, reward_fn=no_reward)[0]
+                  for s, a in zip(states, acts, strict=True)]
+    cfg = EnvConfig(start=[[0.0, 0.0, 0.6], [5.0, 5.0, 2.0]],
+                    goal=[[2.0, 0.0, 0.6], [5.0, 5.0, 2.0]])
+    states = [engine.reset(cfg, [np.random.default_rng(0)]) for _ in range(2)]
+    diving = np.zeros((1, 2, 3))
+    diving[0, 0, 2] = -1.0
+    states = [replace(s, uav=replace(s.uav, vel=diving)) for s in states]
+    for policy, state in zip((floor, governed), states, strict=True):
+        policy.reset(cfg, state)
+    acts = [p.act(cfg, s) for p, s in zip((floor, governed), states, strict=True)]
+    # the barrier's bound: 2 x 2 x 1 - 4 x 0.3 = 2.8 m/s^2 up (no push felt yet)
+    assert acts[0][0, 0, 2] * cfg.a_max == pytest.approx(max(2.8, acts[1][0, 0, 2] * cfg.a_max))
+    np.testing.assert_array_equal(acts[0][0, 1], acts[1][0, 1])  # hovering high: the same

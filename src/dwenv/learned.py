@@ -10,6 +10,7 @@ import numpy as np
 from dwenv.braking import PairBraking, brake_actions
 from dwenv.compensation import PushCompensation, compensate
 from dwenv.core.observation import NEIGHBOR_FEATURES, SELF_FEATURES, observe
+from dwenv.floor import GroundBarrier, barrier_actions
 from dwenv.governor import SpeedGovernor, govern_actions
 from dwenv.handover import HandoverSpec, blend
 from dwenv.residual import ResidualSpec, augment, combine
@@ -68,7 +69,7 @@ def model_entry(args: dict | None, key: str, reader):
     entries: ``"shield"`` (:mod:`dwenv.shield`), ``"handover"`` (:mod:`dwenv.handover`),
     ``"goal_yield"`` (:mod:`dwenv.yielding`), ``"compensation"``
     (:mod:`dwenv.compensation`), ``"braking"`` (:mod:`dwenv.braking`), ``"governor"``
-    (:mod:`dwenv.governor`)."""
+    (:mod:`dwenv.governor`), ``"ground_barrier"`` (:mod:`dwenv.floor`)."""
     if not args or not args.get(key):
         return None
     return reader(args[key])
@@ -199,6 +200,10 @@ class SB3Policy:
         governor: A speed governor (:mod:`dwenv.governor`) over the actions flown, at
             every control step, after the braking. For a path it defaults to the
             ``"governor"`` entry of the training arguments (none where they have none).
+        ground_barrier: A ground barrier (:mod:`dwenv.floor`) over the actions flown, at
+            every control step, after the governor. For a path it defaults to the
+            ``"ground_barrier"`` entry of the training arguments (none where they have
+            none).
     """
 
     def __init__(self, model, deterministic: bool = True,
@@ -207,7 +212,8 @@ class SB3Policy:
                  shield: ShieldSpec | None = None,
                  compensation: PushCompensation | None = None,
                  goal_yield: GoalYield | None = None, braking: PairBraking | None = None,
-                 governor: SpeedGovernor | None = None):
+                 governor: SpeedGovernor | None = None,
+                 ground_barrier: GroundBarrier | None = None):
         import torch
 
         # One thread: a small MLP's inference is faster so on 2-vCPU machines, and
@@ -241,6 +247,8 @@ class SB3Policy:
                 braking = model_entry(args, "braking", PairBraking.from_dict)
             if governor is None:
                 governor = model_entry(args, "governor", SpeedGovernor.from_dict)
+            if ground_barrier is None:
+                ground_barrier = model_entry(args, "ground_barrier", GroundBarrier.from_dict)
             model = PPO.load(path, device="cpu")
         unknown = set(observation or {}) - set(OBSERVATION_FIELDS)
         if unknown:
@@ -265,7 +273,8 @@ class SB3Policy:
         layers = (("handover", handover, HandoverSpec), ("shield", shield, ShieldSpec),
                   ("compensation", compensation, PushCompensation),
                   ("goal_yield", goal_yield, GoalYield), ("braking", braking, PairBraking),
-                  ("governor", governor, SpeedGovernor))
+                  ("governor", governor, SpeedGovernor),
+                  ("ground_barrier", ground_barrier, GroundBarrier))
         for name, layer, kind in layers:
             if layer is not None and not isinstance(layer, kind):
                 raise ValueError(f"SB3Policy {name} = {layer!r}: must be a "
@@ -277,6 +286,7 @@ class SB3Policy:
         self.goal_yield = goal_yield
         self.braking = braking
         self.governor = governor
+        self.ground_barrier = ground_barrier
         # (env config, model's config, residual planner's config, handover planner's config)
         self._for = (None, None, None, None)
 
@@ -345,14 +355,16 @@ class SB3Policy:
         return self._flown(config, state, fresh)
 
     def _flown(self, config, state, action: np.ndarray) -> np.ndarray:
-        """The layers applied at every control step: compensation, braking, then the
-        speed governor."""
+        """The layers applied at every control step: compensation, braking, the speed
+        governor, then the ground barrier."""
         if self.compensation is not None:
             action = compensate(config, state, action, self.compensation)
         if self.braking is not None:
             action = brake_actions(config, state, action, self.braking)
         if self.governor is not None:
             action = govern_actions(config, state, action, self.governor)
+        if self.ground_barrier is not None:
+            action = barrier_actions(config, state, action, self.ground_barrier)
         return action
 
     def _decide(self, config, state) -> np.ndarray:

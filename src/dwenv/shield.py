@@ -36,8 +36,8 @@ compensation: :mod:`dwenv.compensation`). In a mixed fleet where only some pairs
 vehicles out-push one another, ``strong_pairs`` flies ``strong_jet`` for those pairs
 alone (``distilled_sets_shield_comp_yield_lead_brake_sized_pairs``; model (a) is that
 entry with its altitude and goal-distance readings capped, ``EnvConfig.altitude_cap``
-and ``goal_cap``, and a speed governor far from the goal, :mod:`dwenv.governor`:
-``..._capped_goal_governed``).
+and ``goal_cap``, a speed governor far from the goal, :mod:`dwenv.governor`, and a
+ground barrier, :mod:`dwenv.floor`: ``..._capped_goal_governed_floor``).
 """
 
 from __future__ import annotations

@@ -90,7 +90,7 @@ def describe(model: str | Path) -> Path:
 
 # the layers a committed model's json may put over its network, in the order they act
 LAYERS = ("residual_base", "handover", "shield", "compensation", "goal_yield", "braking",
-          "governor")
+          "governor", "ground_barrier")
 
 
 def catalogue() -> list[dict]:
