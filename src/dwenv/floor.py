@@ -2,9 +2,10 @@
 
 A learned policy reads its altitude (model (a) up to 4 m) but was never taught what the
 ground costs where its training scenes held nobody near it. In a deep box at the paper's
-density (N = 100, 2.5 m slabs) model (a)'s UAVs sink under the jets above them at 0.5-1
-m/s while push compensation only cancels the push, and nothing brakes the descent: 6 of
-10 validation episodes end with a UAV on the ground (docs/RL.md, "A ground barrier").
+density (N = 100, 2.5 m slabs) the UAVs of model (a) without it sank under the jets above
+them at 0.4-1 m/s while push compensation only cancelled the push, and nothing braked the
+descent: 6 of 10 validation episodes ended with a UAV on the ground (docs/RL.md, "A
+ground barrier").
 
 The barrier is the second-order condition that keeps the height ``z`` above ``floor``:
 the vertical acceleration must be at least ``-2 rate vz - rate^2 (z - floor)``, which a
