@@ -18,6 +18,9 @@ ceiling if the rest of the step cost nothing. The last rows time a whole env ste
 N = 1000 (the ``swarm`` scenario flown to its goals: physics, collisions, statistics,
 reward and the observation) against its physics step alone, on the same states. The
 cases' times are the best chunk's (``time_it``); the env rows' are means over the flight.
+With ``--threads T`` (T > 1) the ``threads`` rows time the step at (1, 1000) and
+(1024, 20) on T threads (``dwenv.physics.threads``: the same forces bit for bit) beside
+one, interleaved; every other row stays on one thread.
 """
 
 from __future__ import annotations
@@ -25,9 +28,21 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import sys
 import time
 
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+def _threads_arg() -> int:
+    """``--threads``, read before numba starts its thread pool (its size is fixed then)."""
+    for k, arg in enumerate(sys.argv):
+        if arg == "--threads" and k + 1 < len(sys.argv):
+            return max(1, int(sys.argv[k + 1]))
+        if arg.startswith("--threads="):
+            return max(1, int(arg.split("=", 1)[1]))
+    return 1
+
+
+os.environ.setdefault("NUMBA_NUM_THREADS", str(_threads_arg()))
 
 import numpy as np  # noqa: E402
 
@@ -164,6 +179,36 @@ def quadrature_row(seconds: float, quad) -> None:
           f"each), a ceiling of {1000 / per:,.0f} agent-steps/s with everything else free")
 
 
+def threads_rows(seconds: float, quad, threads: int) -> None:
+    """The physics step on ``threads`` threads beside one, alternating twice, on the
+    cases' scenes at (1, 1000) and (1024, 20) under the jet and the bounded law."""
+    from dwenv.physics.threads import set_threads
+
+    for model in ("jet", "bounded"):
+        dw = DownwashParams(force_model=model)
+        for b, n in ((1, 1000), (1024, 20)):
+            rng = np.random.default_rng(0)  # the cases' scenes
+            state = scene(b, n, rng)
+            cmd = rng.uniform(-3, 3, size=state.pos.shape)
+            for _ in range(WARMUP_STEPS):
+                state, _ = step(state, cmd, 0.01, quad, dw)
+
+            def one_step(s=state, cmd=cmd, dw=dw):
+                step(UAVState(pos=s.pos, vel=s.vel, att=s.att, att_rate=s.att_rate), cmd,
+                     0.01, quad, dw)
+
+            best = {1: math.inf, threads: math.inf}
+            try:
+                for t in (1, threads, 1, threads):
+                    set_threads(t)
+                    best[t] = min(best[t], time_it(one_step, seconds / 2))
+            finally:
+                set_threads(1)
+            print(f"{'threads':>8} {model:>8} {b:>5} {n:>5}  1: {best[1] * 1e3:.3f} ms "
+                  f"({b * n / best[1]:,.0f}/s)  {threads}: {best[threads] * 1e3:.3f} ms "
+                  f"({b * n / best[threads]:,.0f}/s, {best[1] / best[threads]:.2f}x)")
+
+
 def goal_action(cfg, state) -> np.ndarray:
     """A go-to-goal flight for the env rows: each UAV tracks a velocity towards its goal,
     at most ``v_max`` (1.5 m/s), with gain 2 /s; normalised acceleration actions."""
@@ -232,6 +277,8 @@ def main() -> None:
                         help="control steps timed in the env rows (default: %(default)s)")
     parser.add_argument("--models", nargs="+", default=["jet", "bounded"],
                         help="force models to time (default: %(default)s)")
+    parser.add_argument("--threads", type=int, default=1,
+                        help="also time the step on this many threads (default: %(default)s)")
     args = parser.parse_args()
     from dwenv.physics.downwash import GRID_FROM
 
@@ -250,6 +297,8 @@ def main() -> None:
     if "jet" in args.models:
         quadrature_row(args.seconds, quad)
     env_rows(args.env_steps)
+    if args.threads > 1:
+        threads_rows(args.seconds, quad, args.threads)
     print(f"target at (1024, 20): {TARGET:,} agent-steps/s; at (1, 1000): 2,000,000; "
           f"VMAS (CPU, 1024 x 20, issue #2): {VMAS_1024x20} agent-steps/s")
 

@@ -8,6 +8,7 @@ from dwenv.physics.dynamics import StepInfo, UAVState, collective_thrust, limit_
 from dwenv.physics.jet import jet_acceleration, jet_reach, overlap_fraction
 from dwenv.physics.params import DownwashParams, QuadrotorParams
 from dwenv.physics.rotation import attitude_from_axis, rotation_matrix, tilt_angle
+from dwenv.physics.threads import get_threads, set_threads
 
 __all__ = [
     "DownwashParams",
@@ -17,12 +18,14 @@ __all__ = [
     "attitude_from_axis",
     "collective_thrust",
     "downwash_effect",
+    "get_threads",
     "jet_acceleration",
     "jet_reach",
     "jet_hits",
     "limit_tilt",
     "overlap_fraction",
     "rotation_matrix",
+    "set_threads",
     "step",
     "tilt_angle",
 ]

@@ -31,6 +31,7 @@ from dwenv.physics.jet import (
     overlap_fraction_scalar,
 )
 from dwenv.physics.params import STACK_RULES, DownwashParams
+from dwenv.physics.threads import THREADED_FROM, get_threads
 from dwenv.physics.vehicles import Vehicle, get_vehicle
 
 _SIN_10 = math.sin(math.radians(10.0))
@@ -57,9 +58,12 @@ def lens_fraction_scalar(dist, r_jet, r_body):
 
 
 @numba.njit(cache=True, inline="always")
-def _apply(lin, ang, rot, b, j, a, ax, ay, az, dx, dy, rho, arm_coef, r_j, torque,
-           vector_torque, sign, r00, r01, r10, r11, r20, r21):
-    """Add a push of magnitude ``a`` along ``-axis`` to UAV j, and its torque.
+def _push(rot, b, j, a, ax, ay, az, dx, dy, rho, arm_coef, r_j, torque, vector_torque, sign,
+          r00, r01, r10, r11, r20, r21):
+    """``(fx, fy, fz, roll, pitch)``: the push of magnitude ``a`` along ``-axis`` on UAV j
+    (world frame) and the roll and pitch accelerations of its torque, 0.0 where the law
+    adds none (adding +0.0 leaves every sum's bits as they are: the sums start at +0.0
+    and so are never -0.0).
 
     ``arm_coef`` is the lever arm over ``rho``: the push acts at ``-arm_coef (d_x, d_y)``
     from UAV j's centre in the top UAV's frame, toward the jet axis.
@@ -67,11 +71,8 @@ def _apply(lin, ang, rot, b, j, a, ax, ay, az, dx, dy, rho, arm_coef, r_j, torqu
     fx = -a * ax  # eqs. 11-13: a_dw_I = a_dw R_IB1 e3, with a_dw < 0 (downward)
     fy = -a * ay
     fz = -a * az
-    lin[b, j, 0] += fx
-    lin[b, j, 1] += fy
-    lin[b, j, 2] += fz
     if not torque or rho == 0.0:
-        return
+        return fx, fy, fz, 0.0, 0.0
     inertia = r_j * r_j / 4.0  # eq. 14's I: thin disc about a diameter, per unit mass
     # UAV 2's body axes (columns of R_IB2)
     s00, s01, s02 = rot[b, j, 0, 0], rot[b, j, 0, 1], rot[b, j, 0, 2]
@@ -87,8 +88,8 @@ def _apply(lin, ang, rot, b, j, a, ax, ay, az, dx, dy, rho, arm_coef, r_j, torqu
         ty = rz * fx - rx * fz
         tz = rx * fy - ry * fx
         # into UAV 2's body frame: R_B2I tau; roll about body x, pitch about y
-        ang[b, j, 0] += sign * (s00 * tx + s10 * ty + s20 * tz) / inertia
-        ang[b, j, 1] += sign * (s01 * tx + s11 * ty + s21 * tz) / inertia
+        return (fx, fy, fz, sign * (s00 * tx + s10 * ty + s20 * tz) / inertia,
+                sign * (s01 * tx + s11 * ty + s21 * tz) / inertia)
     else:
         # eq. 16: F_perp = e3^T R_B2I a_dw_I (negative: pushes down)
         f_perp = s02 * fx + s12 * fy + s22 * fz
@@ -101,12 +102,26 @@ def _apply(lin, ang, rot, b, j, a, ax, ay, az, dx, dy, rho, arm_coef, r_j, torqu
         # eq. 18: beta = atan(|d_x| / |d_y|) <= 10 deg <=> |d_x| / rho <= sin(10 deg)
         sin_beta = abs(dx) / rho
         if sin_beta <= _SIN_10:
-            ang[b, j, 0] += s_roll * alpha
-        elif sin_beta >= _SIN_80:
-            ang[b, j, 1] += s_pitch * alpha
-        else:
-            ang[b, j, 0] += s_roll * math.sqrt(2.0) * alpha
-            ang[b, j, 1] += s_pitch * math.sqrt(2.0) * alpha
+            return fx, fy, fz, s_roll * alpha, 0.0
+        if sin_beta >= _SIN_80:
+            return fx, fy, fz, 0.0, s_pitch * alpha
+        return fx, fy, fz, s_roll * math.sqrt(2.0) * alpha, s_pitch * math.sqrt(2.0) * alpha
+
+
+@numba.njit(cache=True, inline="always")
+def _emit(push, direct, lin, ang, b, j, p_j, p_val, row, n):
+    """One push (:func:`_push`) on UAV j: added to episode b's sums (``direct``), or kept
+    as push ``n`` of row ``row`` of ``p_j`` / ``p_val``."""
+    if direct:
+        lin[b, j, 0] += push[0]
+        lin[b, j, 1] += push[1]
+        lin[b, j, 2] += push[2]
+        ang[b, j, 0] += push[3]
+        ang[b, j, 1] += push[4]
+    else:
+        p_j[row, n] = j
+        for c in range(5):
+            p_val[row, n, c] = push[c]
 
 
 @numba.njit(cache=True)
@@ -308,24 +323,15 @@ def _cone_candidates(pos_b, i, hx, hy, az, s_tilt, depth_max, ra, rb, x0, y0, nx
 
 
 @numba.njit(cache=True)
-def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_radius,
-                     eta, origin, force_model, c_d, z_min, spread, cutoff, stack_rule,
-                     gpd_c1, gpd_c2, gpd_c3, omni_kr, omni_kz, tilt, torque, area_overlap,
-                     vector_torque, paper_sign, gl_x, gl_w, use_grid, lin, ang):
-    n_batch, n_uav = thrust.shape
-    sign = -1.0 if paper_sign else 1.0
+def _kernel_constants(radius, origin, spread, cutoff, force_model, use_grid):
+    """What every source's search shares: ``(grid, r_max, k_sigma, sigma_cut,
+    min_cell)``. The grid applies where a jet's horizontal reach is bounded: the jet
+    model (a cone: reach r_max + 4 sigma(depth), to the cutoff's depth) and the bounded
+    and paper laws (r_i + r_max at any depth). The peers' formulas search all pairs."""
     jet = force_model == FORCE_JET
-    ordered = jet and stack_rule != STACK_ADD
-    # The grid applies where a jet's horizontal reach is bounded: the jet model (a
-    # cone: reach r_max + 4 sigma(depth), to the cutoff's depth) and the bounded and
-    # paper laws (r_i + r_max at any depth). The peers' formulas search all pairs.
     grid = use_grid and (jet or force_model != FORCE_GPD and force_model != FORCE_OMNI)
-    cand = np.empty(n_uav, dtype=np.int64)
-    start = np.zeros(4 * n_uav + 2, dtype=np.int64)
-    items = np.empty(n_uav, dtype=np.int64)
-    cell_of = np.empty(n_uav, dtype=np.int64)
     r_max = 0.0
-    for j in range(n_uav):
+    for j in range(radius.shape[0]):
         r_max = max(r_max, radius[j])
     k_sigma = 4.0 * spread * _HALF_TO_SIGMA  # reach grows 4 sigma per metre of depth
     sigma_cut = r_max / math.sqrt(2.0 * cutoff)  # no share above the cutoff beyond it
@@ -333,29 +339,48 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
     min_cell = 0.0
     if grid:
         src_min = math.inf  # the narrowest jet at its source: r_i (paper, bounded) or
-        for j in range(n_uav):  # 4 sigma(0) = k_sigma origin_i r_i (jet)
+        for j in range(radius.shape[0]):  # 4 sigma(0) = k_sigma origin_i r_i (jet)
             src_min = min(src_min, (k_sigma * origin[j] if jet else 1.0) * radius[j])
         min_cell = CELL_REACH * (r_max + src_min)
-    x0 = y0 = zlo = 0.0
-    nx = ny = 1
-    cell = 1.0
+    return grid, r_max, k_sigma, sigma_cut, min_cell
+
+
+@numba.njit(cache=True)
+def _pushes(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_radius, eta, origin,
+            force_model, c_d, z_min, spread, cutoff, stack_rule, gpd_c1, gpd_c2, gpd_c3,
+            omni_kr, omni_kz, tilt, torque, area_overlap, vector_torque, sign, gl_x, gl_w,
+            grid, r_max, k_sigma, sigma_cut, min_cell, b0, b1, i0, i1, build, geo, start,
+            items, cell_of, cand, h_j, h_f, order, direct, p_j, p_val, p_m, lin, ang):
+    """The pushes of the jets of UAVs ``i0 .. i1 - 1`` in episodes ``b0 .. b1 - 1``, each
+    source's in the order the kernels add them (each UAV it hits once).
+
+    ``direct``: each source's pushes are added to ``lin`` (B, N, 3) and ``ang`` (B, N, 2)
+    at once, in source order. Otherwise (one
+    episode) source ``i``'s are kept in row ``i - i0`` of ``p_j`` (W, N) and ``p_val``
+    (W, N, 5) and their number in ``p_m[i - i0]``, for the caller to add in source order
+    (:func:`_add_pushes`). ``build``: each episode's column grid is built here into
+    ``start`` / ``items`` / ``cell_of``; otherwise they and ``geo`` (x0, y0, cell, lowest
+    z, nx, ny) hold episode ``b0``'s already. ``cand``, ``h_j``, ``h_f`` (7, N) and
+    ``order`` are scratch."""
+    n_uav = pos.shape[1]
+    jet = force_model == FORCE_JET
+    ordered = jet and stack_rule != STACK_ADD
     # per-source buffers of the jet model's hits, flown in depth order for the stack rule
-    h_j = np.empty(n_uav, dtype=np.int64)
-    h_depth = np.empty(n_uav)
-    h_a = np.empty(n_uav)
-    h_coef = np.empty(n_uav)
-    h_dx = np.empty(n_uav)
-    h_dy = np.empty(n_uav)
-    h_rho = np.empty(n_uav)
-    h_block = np.empty(n_uav)
-    order = np.empty(n_uav, dtype=np.int64)
-    for b in range(n_batch):
-        if grid:
+    h_depth, h_a, h_coef, h_dx, h_dy, h_rho, h_block = (h_f[0], h_f[1], h_f[2], h_f[3],
+                                                        h_f[4], h_f[5], h_f[6])
+    x0, y0, cell, zlo = geo[0], geo[1], geo[2], geo[3]
+    nx, ny = int(geo[4]), int(geo[5])
+    for b in range(b0, b1):
+        if grid and build:
             x0, y0, nx, ny, cell, zlo = _columns(pos[b], start, items, cell_of, min_cell)
-        for i in range(n_uav):
+        for i in range(i0, i1):
+            row = 0 if direct else i - i0
+            n_push = 0
             t_i = thrust[b, i]
-            if t_i <= 0.0:
-                continue  # no thrust, no jet (every model)
+            if t_i <= 0.0:  # no thrust, no jet (every model)
+                if not direct:
+                    p_m[row] = 0
+                continue
             # Columns of R_IB1 (body x, y, z axes in world); identity when the jet is
             # taken as vertical (Fig. 4a).
             if tilt:
@@ -369,6 +394,7 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
             px, py, pz = pos[b, i, 0], pos[b, i, 1], pos[b, i, 2]
             r_i = radius[i]
             n_hit = 0
+            n_push = 0
             m = n_uav
             use_cand = False
             if grid:
@@ -485,12 +511,13 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
                             a *= lens_fraction_scalar(rho, r_i, r_j)
                         # middle of the lens' extent along the line of centres
                         coef = 0.5 * (rho - r_i + r_j) / rho if rho > 0.0 else 0.0
-                _apply(lin, ang, rot, b, j, a, r02, r12, r22, dx, dy, rho, coef, r_j, torque,
-                       vector_torque, sign, r00, r01, r10, r11, r20, r21)
-            if n_hit == 0:
-                continue
+                push = _push(rot, b, j, a, r02, r12, r22, dx, dy, rho, coef, r_j, torque,
+                             vector_torque, sign, r00, r01, r10, r11, r20, r21)
+                _emit(push, direct, lin, ang, b, j, p_j, p_val, row, n_push)
+                n_push += 1
             # stack rule: each jet reaches a UAV through the UAVs above it in the jet
-            _sort_hits(h_depth, h_j, order, n_hit)
+            if n_hit > 0:
+                _sort_hits(h_depth, h_j, order, n_hit)
             passed = 1.0
             k = 0
             while k < n_hit:
@@ -500,12 +527,121 @@ def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_
                 for q in range(k, e):  # UAVs at one depth do not shade each other
                     h = order[q]
                     j = h_j[h]
-                    _apply(lin, ang, rot, b, j, h_a[h] * passed, r02, r12, r22, h_dx[h],
-                           h_dy[h], h_rho[h], h_coef[h], radius[j], torque, vector_torque,
-                           sign, r00, r01, r10, r11, r20, r21)
+                    push = _push(rot, b, j, h_a[h] * passed, r02, r12, r22, h_dx[h], h_dy[h],
+                                 h_rho[h], h_coef[h], radius[j], torque, vector_torque,
+                                 sign, r00, r01, r10, r11, r20, r21)
+                    _emit(push, direct, lin, ang, b, j, p_j, p_val, row, n_push)
+                    n_push += 1
                 for q in range(k, e):
                     passed *= 1.0 - h_block[order[q]]
                 k = e
+            if not direct:
+                p_m[row] = n_push
+
+
+@numba.njit(cache=True, inline="always")
+def _add_pushes(lin, ang, b, p_j, p_val, m):
+    """Add ``m`` pushes of one source (:func:`_pushes`) to episode b's sums."""
+    for q in range(m):
+        j = p_j[q]
+        lin[b, j, 0] += p_val[q, 0]
+        lin[b, j, 1] += p_val[q, 1]
+        lin[b, j, 2] += p_val[q, 2]
+        ang[b, j, 0] += p_val[q, 3]
+        ang[b, j, 1] += p_val[q, 4]
+
+
+@numba.njit(cache=True)
+def _downwash_kernel(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_radius,
+                     eta, origin, force_model, c_d, z_min, spread, cutoff, stack_rule,
+                     gpd_c1, gpd_c2, gpd_c3, omni_kr, omni_kz, tilt, torque, area_overlap,
+                     vector_torque, paper_sign, gl_x, gl_w, use_grid, lin, ang):
+    """Add every jet's pushes to ``lin`` (B, N, 3) and ``ang`` (B, N, 2) in one thread:
+    episode by episode, source by source in index order (:func:`_pushes`)."""
+    n_batch, n_uav = thrust.shape
+    grid, r_max, k_sigma, sigma_cut, min_cell = _kernel_constants(
+        radius, origin, spread, cutoff, force_model, use_grid)
+    s = _scratch(n_uav, 1)
+    sign = -1.0 if paper_sign else 1.0
+    _pushes(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_radius, eta, origin,
+            force_model, c_d, z_min, spread, cutoff, stack_rule, gpd_c1, gpd_c2, gpd_c3,
+            omni_kr, omni_kz, tilt, torque, area_overlap, vector_torque, sign, gl_x, gl_w,
+            grid, r_max, k_sigma, sigma_cut, min_cell, 0, n_batch, 0, n_uav, True, _NO_GEO,
+            s[0], s[1], s[2], s[3], s[4], s[5], s[6], True, s[7], s[8], s[9], lin, ang)
+
+
+WAVE_PUSHES = 100_000  # pushes kept at once by the threaded kernel's waves (4 MB)
+
+
+@numba.njit(cache=True, parallel=True)
+def _downwash_kernel_threads(pos, rot, thrust, radius, mass, a_exert, rotor_area,
+                             rotor_radius, eta, origin, force_model, c_d, z_min, spread,
+                             cutoff, stack_rule, gpd_c1, gpd_c2, gpd_c3, omni_kr, omni_kz,
+                             tilt, torque, area_overlap, vector_torque, paper_sign, gl_x,
+                             gl_w, use_grid, n_threads, lin, ang):
+    """:func:`_downwash_kernel` on ``n_threads`` threads, the same sums bit for bit.
+
+    With at least ``n_threads`` episodes, each thread takes whole episodes (their rows
+    of ``lin`` / ``ang`` are its own, and it adds in the one-thread order). With fewer,
+    one episode at a time: its sources in waves, each wave's sources shared among the
+    threads with every source's pushes kept, then added source by source in index order,
+    so each UAV's sum is taken in the one-thread order."""
+    n_batch, n_uav = thrust.shape
+    grid, r_max, k_sigma, sigma_cut, min_cell = _kernel_constants(
+        radius, origin, spread, cutoff, force_model, use_grid)
+    sign = -1.0 if paper_sign else 1.0
+    if n_batch >= n_threads:
+        for c in numba.prange(n_threads):
+            s = _scratch(n_uav, 1)
+            _pushes(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_radius, eta,
+                    origin, force_model, c_d, z_min, spread, cutoff, stack_rule, gpd_c1,
+                    gpd_c2, gpd_c3, omni_kr, omni_kz, tilt, torque, area_overlap,
+                    vector_torque, sign, gl_x, gl_w, grid, r_max, k_sigma, sigma_cut,
+                    min_cell, c * n_batch // n_threads, (c + 1) * n_batch // n_threads, 0,
+                    n_uav, True, _NO_GEO, s[0], s[1], s[2], s[3], s[4], s[5], s[6], True,
+                    s[7], s[8], s[9], lin, ang)
+        return
+    chunks = 4 * n_threads  # smaller shares than threads, for the uneven sources
+    wave = max(chunks, min(n_uav, WAVE_PUSHES // max(n_uav, 1)))
+    g = _scratch(n_uav, wave)  # the episode's grid and the wave's pushes
+    cand = np.empty((chunks, n_uav), dtype=np.int64)
+    h_j = np.empty((chunks, n_uav), dtype=np.int64)
+    h_f = np.empty((chunks, 7, n_uav))
+    order = np.empty((chunks, n_uav), dtype=np.int64)
+    geo = _NO_GEO.copy()
+    for b in range(n_batch):
+        if grid:
+            x0, y0, nx, ny, cell, zlo = _columns(pos[b], g[0], g[1], g[2], min_cell)
+            geo[0], geo[1], geo[2], geo[3], geo[4], geo[5] = x0, y0, cell, zlo, nx, ny
+        for w0 in range(0, n_uav, wave):
+            w1 = min(w0 + wave, n_uav)
+            for c in numba.prange(chunks):
+                i0 = w0 + c * (w1 - w0) // chunks
+                i1 = w0 + (c + 1) * (w1 - w0) // chunks
+                r0, r1 = i0 - w0, i1 - w0
+                _pushes(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_radius,
+                        eta, origin, force_model, c_d, z_min, spread, cutoff, stack_rule,
+                        gpd_c1, gpd_c2, gpd_c3, omni_kr, omni_kz, tilt, torque,
+                        area_overlap, vector_torque, sign, gl_x, gl_w, grid, r_max,
+                        k_sigma, sigma_cut, min_cell, b, b + 1, i0, i1, False, geo, g[0],
+                        g[1], g[2], cand[c], h_j[c], h_f[c], order[c], False,
+                        g[7][r0:r1], g[8][r0:r1], g[9][r0:r1], lin, ang)
+            for r in range(w1 - w0):
+                _add_pushes(lin, ang, b, g[7][r], g[8][r], g[9][r])
+
+
+_NO_GEO = np.array([0.0, 0.0, 1.0, 0.0, 1.0, 1.0])  # x0, y0, cell, lowest z, nx, ny
+
+
+@numba.njit(cache=True)
+def _scratch(n_uav, rows):
+    """One caller's buffers for :func:`_pushes`: the grid (start, items, cell_of), the
+    search and stack scratch (cand, h_j, h_f, order), and ``rows`` rows of pushes."""
+    return (np.zeros(4 * n_uav + 2, dtype=np.int64), np.empty(n_uav, dtype=np.int64),
+            np.empty(n_uav, dtype=np.int64), np.empty(n_uav, dtype=np.int64),
+            np.empty(n_uav, dtype=np.int64), np.empty((7, n_uav)),
+            np.empty(n_uav, dtype=np.int64), np.empty((rows, n_uav), dtype=np.int64),
+            np.empty((rows, n_uav, 5)), np.zeros(rows, dtype=np.int64))
 
 
 @numba.njit(cache=True, inline="always")
@@ -696,7 +832,7 @@ def downwash_effect(pos, rot, thrust_per_mass, params: DownwashParams,
     fleet = _fleet_cache(params, n_uav, None if vehicles is None else tuple(vehicles))
     lin = np.zeros((m, n_uav, 3))
     ang = np.zeros((m, n_uav, 2))
-    _downwash_kernel(
+    args = (
         np.ascontiguousarray(pos).reshape(m, n_uav, 3),
         np.ascontiguousarray(rot).reshape(m, n_uav, 3, 3),
         np.ascontiguousarray(thrust).reshape(m, n_uav),
@@ -707,8 +843,14 @@ def downwash_effect(pos, rot, thrust_per_mass, params: DownwashParams,
         params.gpd_c2, params.gpd_c3, params.omni_kr, params.omni_kz,
         params.tilt, params.torque, params.overlap == "area",
         params.torque_model == "vector", params.torque_sign == "paper", _GL_X, _GL_W,
-        _use_grid(search, n_uav), lin, ang,
+        _use_grid(search, n_uav),
     )
+    n_threads = get_threads()
+    if n_threads > 1 and (m >= n_threads or n_uav >= THREADED_FROM):
+        numba.set_num_threads(n_threads)
+        _downwash_kernel_threads(*args, n_threads, lin, ang)
+    else:
+        _downwash_kernel(*args, lin, ang)
     return lin.reshape(lead + (3,)), ang.reshape(lead + (2,))
 
 
