@@ -355,13 +355,12 @@ def _pushes(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_radius, e
     source's in the order the kernels add them (each UAV it hits once).
 
     ``direct``: each source's pushes are added to ``lin`` (B, N, 3) and ``ang`` (B, N, 2)
-    at once, in source order. Otherwise (one
-    episode) source ``i``'s are kept in row ``i - i0`` of ``p_j`` (W, N) and ``p_val``
-    (W, N, 5) and their number in ``p_m[i - i0]``, for the caller to add in source order
-    (:func:`_add_pushes`). ``build``: each episode's column grid is built here into
-    ``start`` / ``items`` / ``cell_of``; otherwise they and ``geo`` (x0, y0, cell, lowest
-    z, nx, ny) hold episode ``b0``'s already. ``cand``, ``h_j``, ``h_f`` (7, N) and
-    ``order`` are scratch."""
+    at once, in source order. Otherwise (one episode) source ``i``'s are kept in row
+    ``i - i0`` of ``p_j`` (W, N) and ``p_val`` (W, N, 5) and their number in
+    ``p_m[i - i0]``, for the caller to add in source order (:func:`_add_pushes`).
+    ``build``: each episode's column grid is built here into ``start`` / ``items`` /
+    ``cell_of``; otherwise they and ``geo`` (x0, y0, cell, lowest z, nx, ny) hold episode
+    ``b0``'s already. ``cand``, ``h_j``, ``h_f`` (7, N) and ``order`` are scratch."""
     n_uav = pos.shape[1]
     jet = force_model == FORCE_JET
     ordered = jet and stack_rule != STACK_ADD
@@ -375,7 +374,6 @@ def _pushes(pos, rot, thrust, radius, mass, a_exert, rotor_area, rotor_radius, e
             x0, y0, nx, ny, cell, zlo = _columns(pos[b], start, items, cell_of, min_cell)
         for i in range(i0, i1):
             row = 0 if direct else i - i0
-            n_push = 0
             t_i = thrust[b, i]
             if t_i <= 0.0:  # no thrust, no jet (every model)
                 if not direct:
