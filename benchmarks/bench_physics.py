@@ -35,10 +35,10 @@ import time
 def _threads_arg() -> int:
     """``--threads``, read before numba starts its thread pool (its size is fixed then)."""
     for k, arg in enumerate(sys.argv):
-        if arg == "--threads" and k + 1 < len(sys.argv):
-            return max(1, int(sys.argv[k + 1]))
-        if arg.startswith("--threads="):
-            return max(1, int(arg.split("=", 1)[1]))
+        value = sys.argv[k + 1] if arg == "--threads" and k + 1 < len(sys.argv) else (
+            arg.split("=", 1)[1] if arg.startswith("--threads=") else None)
+        if value is not None:
+            return max(1, int(value)) if value.strip().isdigit() else 1  # argparse names a bad one
     return 1
 
 
